@@ -1,0 +1,36 @@
+cmake_minimum_required(VERSION 3.25)
+project(ecav VERSION 0.1.0 DESCRIPTION "Energy Coupling Actuated Valve service" LANGUAGES C)
+
+set(CMAKE_C_STANDARD 17)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(ECAV_WERROR "Treat warnings as errors" OFF)
+set(ECAV_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined")
+option(ECAV_BUILD_TESTS "Build the test suite" ON)
+
+include(GNUInstallDirs)
+include(cmake/EcavCompile.cmake)
+
+find_package(CycloneDDS 0.10 REQUIRED)
+find_package(SUNDIALS 6.4 REQUIRED COMPONENTS cvode nvecserial sunmatrixdense sunlinsoldense)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(INIH REQUIRED IMPORTED_TARGET inih)
+pkg_check_modules(JANSSON REQUIRED IMPORTED_TARGET jansson)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+
+add_subdirectory(idl)
+add_subdirectory(service)
+add_subdirectory(sim)
+add_subdirectory(hw)
+add_subdirectory(clients)
+add_subdirectory(deploy)
+
+if(ECAV_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,19 @@
+# clients/: the ecav_client library and the programs built on it (ecavctl, ecavmon).
+# Clients depend on the IDL types (ecav::idl) and this library only, never on the service's internals.
+
+add_library(ecav_client STATIC client.c)
+ecav_target_defaults(ecav_client)
+target_include_directories(ecav_client PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(ecav_client PUBLIC ecav::idl CycloneDDS::ddsc PRIVATE m)
+set_target_properties(ecav_client PROPERTIES POSITION_INDEPENDENT_CODE ON)
+add_library(ecav::client ALIAS ecav_client)
+
+add_executable(ecavctl ecavctl.c cli_util.c)
+ecav_target_defaults(ecavctl)
+target_link_libraries(ecavctl PRIVATE ecav::client PkgConfig::JANSSON m)
+
+add_executable(ecavmon ecavmon.c cli_util.c)
+ecav_target_defaults(ecavmon)
+target_link_libraries(ecavmon PRIVATE ecav::client m)
+
+install(TARGETS ecavctl ecavmon RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,209 @@
+/* Helpers shared by the ecav command-line programs (see cli_util.h). */
+#include "cli_util.h"
+
+#include <ctype.h>
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <dds/dds.h>
+
+int cli_parse_double(const char *s, double *ret, const char **ret_why)
+{
+    if (s == NULL || s[0] == '\0') {
+        *ret_why = "empty, expected a number";
+        return -EINVAL;
+    }
+    if (isspace((unsigned char)s[0])) {
+        *ret_why = "leading blank, expected a number";
+        return -EINVAL;
+    }
+    char *end;
+    errno = 0;
+    double v = strtod(s, &end);
+    if (end == s || *end != '\0') {
+        *ret_why = "not a number";
+        return -EINVAL;
+    }
+    if (errno == ERANGE) {
+        *ret_why = "out of the range of a double";
+        return -EINVAL;
+    }
+    if (isnan(v) || isinf(v)) {
+        *ret_why = "not a finite number (NaN and infinity are not accepted)";
+        return -EINVAL;
+    }
+    *ret = v;
+    return 0;
+}
+
+int cli_parse_u64(const char *s, uint64_t min, uint64_t max, uint64_t *ret, const char **ret_why)
+{
+    if (s == NULL || s[0] == '\0') {
+        *ret_why = "empty, expected a whole number";
+        return -EINVAL;
+    }
+    for (const char *p = s; *p != '\0'; p++) {
+        if (!isdigit((unsigned char)*p)) {
+            *ret_why = s[0] == '-' ? "negative" : "not a whole number";
+            return -EINVAL;
+        }
+    }
+    char *end;
+    errno = 0;
+    unsigned long long v = strtoull(s, &end, 10);
+    if (errno == ERANGE || *end != '\0' || v > max || v < min) {
+        *ret_why = "out of range";
+        return -ERANGE;
+    }
+    *ret = (uint64_t)v;
+    return 0;
+}
+
+static bool looks_numeric(const char *s)
+{
+    char *end;
+    if (s[0] == '\0')
+        return false;
+    (void)strtod(s, &end);
+    return end != s && *end == '\0';
+}
+
+int cli_next(struct cli_scan *sc, int argc, char **argv, const struct cli_opt *opts, const char **ret_arg,
+             char *err, size_t errsize)
+{
+    if (sc->idx >= argc)
+        return CLI_END;
+    const char *a = argv[sc->idx++];
+    if (!sc->only_positionals && strcmp(a, "--") == 0) {
+        sc->only_positionals = true;
+        if (sc->idx >= argc)
+            return CLI_END;
+        a = argv[sc->idx++];
+    }
+    if (sc->only_positionals) {
+        *ret_arg = a;
+        return CLI_POSITIONAL;
+    }
+    if (a[0] != '-' || a[1] == '\0' || looks_numeric(a)) {
+        *ret_arg = a;
+        return CLI_POSITIONAL;
+    }
+
+    const struct cli_opt *o = NULL;
+    const char *inline_arg = NULL;
+    if (a[1] == '-') {
+        const char *name = a + 2;
+        const char *eq = strchr(name, '=');
+        size_t len = eq != NULL ? (size_t)(eq - name) : strlen(name);
+        for (const struct cli_opt *p = opts; p->name != NULL; p++) {
+            if (strlen(p->name) == len && strncmp(p->name, name, len) == 0) {
+                o = p;
+                break;
+            }
+        }
+        if (o != NULL && eq != NULL) {
+            if (!o->has_arg) {
+                snprintf(err, errsize, "option '--%s' takes no argument", o->name);
+                return CLI_ERROR;
+            }
+            inline_arg = eq + 1;
+        }
+    } else if (a[2] == '\0') {
+        for (const struct cli_opt *p = opts; p->name != NULL; p++) {
+            if (p->short_name != 0 && p->short_name == a[1]) {
+                o = p;
+                break;
+            }
+        }
+    }
+    if (o == NULL) {
+        snprintf(err, errsize, "unknown option '%.64s'", a);
+        return CLI_ERROR;
+    }
+    if (o->has_arg) {
+        if (inline_arg != NULL) {
+            *ret_arg = inline_arg;
+        } else if (sc->idx < argc) {
+            *ret_arg = argv[(sc->idx)++];
+        } else {
+            snprintf(err, errsize, "option '%.64s' needs an argument", a);
+            return CLI_ERROR;
+        }
+    } else {
+        *ret_arg = NULL;
+    }
+    return o->id;
+}
+
+/* Length of the valid UTF-8 sequence at s (1..4), or 0 when s does not start one. */
+static size_t utf8_len(const unsigned char *s)
+{
+    size_t n;
+    uint32_t cp;
+    if (s[0] < 0x80)
+        return 1;
+    if ((s[0] & 0xe0) == 0xc0) {
+        n = 2;
+        cp = s[0] & 0x1f;
+    } else if ((s[0] & 0xf0) == 0xe0) {
+        n = 3;
+        cp = s[0] & 0x0f;
+    } else if ((s[0] & 0xf8) == 0xf0) {
+        n = 4;
+        cp = s[0] & 0x07;
+    } else {
+        return 0;
+    }
+    for (size_t i = 1; i < n; i++) {
+        if ((s[i] & 0xc0) != 0x80) /* also stops at the NUL */
+            return 0;
+        cp = (cp << 6) | (s[i] & 0x3f);
+    }
+    static const uint32_t min_cp[5] = {0, 0, 0x80, 0x800, 0x10000};
+    if (cp < min_cp[n] || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff))
+        return 0; /* overlong, out of range or a surrogate */
+    return n;
+}
+
+void cli_sanitize(char *dst, size_t size, const char *src, bool ascii_only)
+{
+    size_t o = 0;
+    if (size == 0)
+        return;
+    const unsigned char *p = (const unsigned char *)(src != NULL ? src : "");
+    while (*p != '\0' && o + 1 < size) {
+        size_t n = utf8_len(p);
+        if (n == 0 || (n > 1 && ascii_only)) {
+            dst[o++] = '?';
+            p += n > 0 ? n : 1;
+        } else if (n == 1) {
+            dst[o++] = (*p < 0x20 || *p == 0x7f) ? '?' : (char)*p;
+            p++;
+        } else {
+            if (o + n >= size)
+                break; /* never cut a character in half */
+            memcpy(dst + o, p, n);
+            o += n;
+            p += n;
+        }
+    }
+    dst[o] = '\0';
+}
+
+void cli_report_join_error(const char *prog, uint32_t domain, int err)
+{
+    char where[48];
+    if (domain == DDS_DOMAIN_DEFAULT)
+        snprintf(where, sizeof(where), "the default DDS domain");
+    else
+        snprintf(where, sizeof(where), "DDS domain %u", (unsigned)domain);
+    if (err == -EIO)
+        fprintf(stderr,
+                "%s: cannot join %s: Cyclone DDS refused to create a participant (its reason, if any, is "
+                "above; check CYCLONEDDS_URI and the network interfaces)\n",
+                prog, where);
+    else
+        fprintf(stderr, "%s: cannot join %s: %s\n", prog, where, strerror(err < 0 ? -err : err));
+}

@@ -1,0 +1,717 @@
+/* ecav_client: participant, endpoints, discovery, send-and-wait-for-ack, status and telemetry (see client.h).
+ */
+#include "ecav/client.h"
+
+#include <errno.h>
+#include <inttypes.h>
+#include <limits.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+/* Loaned samples taken per dds_take / dds_read call. */
+#define TAKE_BATCH 32
+/* Most Status instances ecav_client_list_valves looks at. */
+#define LIST_MAX 256
+
+struct ecav_client {
+    char valve_id[ECAV_CLIENT_VALVE_ID_MAX + 1];
+    char client_id[ECAV_CLIENT_CLIENT_ID_MAX + 1];
+    uint32_t seq;
+    dds_entity_t participant;
+    dds_entity_t topic[ECAV_T_COUNT];
+    dds_entity_t status_reader, status_cond;
+    dds_entity_t command_writer;
+    dds_entity_t ack_reader, ack_cond;
+    dds_entity_t telemetry_reader, telemetry_cond;
+    dds_entity_t ws_link;      /* command matched, ack matched, status arrived */
+    dds_entity_t ws_status;    /* status arrived */
+    dds_entity_t ws_ack;       /* ack arrived */
+    dds_entity_t ws_telemetry; /* telemetry arrived */
+};
+
+static int errno_of(dds_return_t rc)
+{
+    switch (rc) {
+    case DDS_RETCODE_OK:
+        return 0;
+    case DDS_RETCODE_BAD_PARAMETER:
+        return -EINVAL;
+    case DDS_RETCODE_OUT_OF_RESOURCES:
+        return -ENOMEM;
+    case DDS_RETCODE_TIMEOUT:
+        return -EAGAIN;
+    default:
+        return -EIO;
+    }
+}
+
+static int64_t mono_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
+}
+
+/* Absolute monotonic deadline of a timeout in ms; INT64_MAX for "forever". */
+static int64_t deadline_of(int timeout_ms)
+{
+    if (timeout_ms < 0)
+        return INT64_MAX;
+    return mono_ns() + (int64_t)timeout_ms * 1000000;
+}
+
+/* Wait on ws until something triggers or the deadline passes. Returns > 0 triggered, 0 deadline passed,
+ * negative errno on a DDS failure. */
+static int wait_until(dds_entity_t ws, int64_t deadline)
+{
+    dds_duration_t rel;
+    if (deadline == INT64_MAX) {
+        rel = DDS_INFINITY;
+    } else {
+        int64_t now = mono_ns();
+        if (now >= deadline)
+            return 0;
+        rel = deadline - now;
+    }
+    dds_return_t n = dds_waitset_wait(ws, NULL, 0, rel);
+    if (n < 0)
+        return errno_of(n);
+    return n > 0 ? 1 : (deadline == INT64_MAX || mono_ns() < deadline ? 1 : 0);
+}
+
+static bool id_ok(const char *s, size_t max)
+{
+    if (s == NULL || s[0] == '\0')
+        return false;
+    return strnlen(s, max + 1) <= max;
+}
+
+void ecav_client_options_init(struct ecav_client_options *opts)
+{
+    if (opts == NULL)
+        return;
+    memset(opts, 0, sizeof(*opts));
+    opts->domain = DDS_DOMAIN_DEFAULT;
+}
+
+static void default_client_id(char *buf, size_t size, const char *program)
+{
+    char host[256];
+    if (gethostname(host, sizeof(host)) != 0)
+        strcpy(host, "unknown");
+    host[sizeof(host) - 1] = '\0';
+    const char *prog = program != NULL && program[0] != '\0' ? program : "ecav_client";
+    const char *slash = strrchr(prog, '/');
+    if (slash != NULL && slash[1] != '\0')
+        prog = slash + 1;
+    snprintf(buf, size, "%s@%s:%ld", prog, host, (long)getpid());
+}
+
+static dds_entity_t new_reader(struct ecav_client *c, enum ecav_topic_id id)
+{
+    dds_qos_t *q = ecav_qos(id);
+    if (q == NULL)
+        return DDS_RETCODE_OUT_OF_RESOURCES;
+    dds_entity_t rd = dds_create_reader(c->participant, c->topic[id], q, NULL);
+    dds_delete_qos(q);
+    return rd;
+}
+
+static int ensure_topic(struct ecav_client *c, enum ecav_topic_id id)
+{
+    if (c->topic[id] > 0)
+        return 0;
+    dds_entity_t t = ecav_topic_create(c->participant, id);
+    if (t < 0)
+        return errno_of(t);
+    c->topic[id] = t;
+    return 0;
+}
+
+int ecav_client_create(const char *valve_id, const struct ecav_client_options *opts,
+                       struct ecav_client **ret_client)
+{
+    struct ecav_client_options defaults;
+    int err;
+
+    if (ret_client == NULL || !id_ok(valve_id, ECAV_CLIENT_VALVE_ID_MAX))
+        return -EINVAL;
+    if (opts == NULL) {
+        ecav_client_options_init(&defaults);
+        opts = &defaults;
+    }
+    if (opts->client_id != NULL && !id_ok(opts->client_id, ECAV_CLIENT_CLIENT_ID_MAX))
+        return -EINVAL;
+
+    struct ecav_client *c = calloc(1, sizeof(*c));
+    if (c == NULL)
+        return -ENOMEM;
+    strcpy(c->valve_id, valve_id);
+    if (opts->client_id != NULL)
+        strcpy(c->client_id, opts->client_id);
+    else
+        default_client_id(c->client_id, sizeof(c->client_id), opts->program);
+    c->seq = opts->first_seq != 0 ? opts->first_seq : 1;
+
+    c->participant = dds_create_participant(opts->domain, NULL, NULL);
+    if (c->participant < 0) {
+        err = errno_of(c->participant);
+        if (err != -ENOMEM)
+            err = -EIO;
+        goto err_free;
+    }
+    if ((err = ensure_topic(c, ECAV_T_COMMAND)) < 0 || (err = ensure_topic(c, ECAV_T_COMMAND_ACK)) < 0 ||
+        (err = ensure_topic(c, ECAV_T_STATUS)) < 0)
+        goto err_delete_participant;
+
+    c->status_reader = new_reader(c, ECAV_T_STATUS);
+    if (c->status_reader < 0) {
+        err = errno_of(c->status_reader);
+        goto err_delete_participant;
+    }
+    c->status_cond = dds_create_readcondition(
+        c->status_reader, DDS_NOT_READ_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_ANY_INSTANCE_STATE);
+    if (c->status_cond < 0) {
+        err = errno_of(c->status_cond);
+        goto err_delete_participant;
+    }
+    c->ws_link = dds_create_waitset(c->participant);
+    c->ws_status = dds_create_waitset(c->participant);
+    c->ws_ack = dds_create_waitset(c->participant);
+    c->ws_telemetry = dds_create_waitset(c->participant);
+    if (c->ws_link < 0 || c->ws_status < 0 || c->ws_ack < 0 || c->ws_telemetry < 0) {
+        err = -EIO;
+        goto err_delete_participant;
+    }
+    if (dds_waitset_attach(c->ws_link, c->status_cond, 0) < 0 ||
+        dds_waitset_attach(c->ws_status, c->status_cond, 0) < 0) {
+        err = -EIO;
+        goto err_delete_participant;
+    }
+    *ret_client = c;
+    return 0;
+
+err_delete_participant:
+    dds_delete(c->participant);
+err_free:
+    free(c);
+    return err;
+}
+
+void ecav_client_destroy(struct ecav_client *c)
+{
+    if (c == NULL)
+        return;
+    if (c->participant > 0)
+        dds_delete(c->participant); /* deletes every reader, writer, condition and waitset on it */
+    free(c);
+}
+
+const char *ecav_client_valve_id(const struct ecav_client *c)
+{
+    return c != NULL ? c->valve_id : NULL;
+}
+
+const char *ecav_client_client_id(const struct ecav_client *c)
+{
+    return c != NULL ? c->client_id : NULL;
+}
+
+dds_domainid_t ecav_client_domain_id(const struct ecav_client *c)
+{
+    dds_domainid_t id = DDS_DOMAIN_DEFAULT;
+    if (c == NULL || dds_get_domainid(c->participant, &id) < 0)
+        return DDS_DOMAIN_DEFAULT;
+    return id;
+}
+
+dds_entity_t ecav_client_participant(const struct ecav_client *c)
+{
+    return c != NULL ? c->participant : DDS_RETCODE_BAD_PARAMETER;
+}
+
+uint32_t ecav_client_next_seq(const struct ecav_client *c)
+{
+    return c != NULL ? c->seq : 0;
+}
+
+/* Command writer and ack reader, on first use. The ack reader comes first so that it is never missing when a
+ * service answers the first command. */
+static int ensure_command_endpoints(struct ecav_client *c)
+{
+    dds_qos_t *q;
+    int err;
+
+    if (c->ack_reader <= 0) {
+        dds_entity_t rd = new_reader(c, ECAV_T_COMMAND_ACK);
+        if (rd < 0)
+            return errno_of(rd);
+        dds_entity_t cond = dds_create_readcondition(rd, DDS_ANY_STATE);
+        if (cond < 0 || dds_set_status_mask(rd, DDS_SUBSCRIPTION_MATCHED_STATUS) < 0 ||
+            dds_waitset_attach(c->ws_ack, cond, 0) < 0 || dds_waitset_attach(c->ws_link, rd, 0) < 0) {
+            dds_delete(rd);
+            return -EIO;
+        }
+        c->ack_reader = rd;
+        c->ack_cond = cond;
+    }
+    if (c->command_writer <= 0) {
+        if ((q = ecav_qos(ECAV_T_COMMAND)) == NULL)
+            return -ENOMEM;
+        dds_entity_t wr = dds_create_writer(c->participant, c->topic[ECAV_T_COMMAND], q, NULL);
+        dds_delete_qos(q);
+        if (wr < 0)
+            return errno_of(wr);
+        if (dds_set_status_mask(wr, DDS_PUBLICATION_MATCHED_STATUS) < 0 ||
+            dds_waitset_attach(c->ws_link, wr, 0) < 0) {
+            err = -EIO;
+            dds_delete(wr);
+            return err;
+        }
+        c->command_writer = wr;
+    }
+    return 0;
+}
+
+/* Mark every unread Status sample read, so that the NOT_READ condition only fires for new ones. */
+static int status_mark_read(struct ecav_client *c)
+{
+    for (;;) {
+        void *buf[TAKE_BATCH] = {NULL};
+        dds_sample_info_t si[TAKE_BATCH];
+        dds_return_t n = dds_read(c->status_cond, buf, si, TAKE_BATCH, TAKE_BATCH);
+        if (n < 0)
+            return errno_of(n);
+        if (n > 0)
+            dds_return_loan(c->status_cond, buf, n);
+        if (n < TAKE_BATCH)
+            return 0;
+    }
+}
+
+/* Latest live Status of valve_id. 0 and *out filled, -ENOENT none, -EIO. */
+static int status_lookup(struct ecav_client *c, const char *valve_id, ecav_Status *out)
+{
+    int err = status_mark_read(c);
+    if (err < 0)
+        return err;
+
+    ecav_Status key;
+    memset(&key, 0, sizeof(key));
+    strcpy(key.valve_id, valve_id);
+    dds_instance_handle_t ih = dds_lookup_instance(c->status_reader, &key);
+    if (ih == DDS_HANDLE_NIL)
+        return -ENOENT;
+
+    /* Read into our own sample, not a loan: Cyclone 0.10.2's loaned dds_read_instance_mask was seen writing
+     * past the caller's sample-info array (stack corruption in ecavctl list). */
+    ecav_Status tmp;
+    void *buf[1] = {&tmp};
+    dds_sample_info_t si;
+    dds_return_t n =
+        dds_read_instance_mask(c->status_reader, buf, &si, 1, 1, ih,
+                               DDS_ANY_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_ALIVE_INSTANCE_STATE);
+    if (n < 0)
+        return n == DDS_RETCODE_PRECONDITION_NOT_MET || n == DDS_RETCODE_BAD_PARAMETER ? -ENOENT : -EIO;
+    if (n == 0 || !si.valid_data)
+        return -ENOENT;
+    if (out != NULL)
+        *out = tmp;
+    return 0;
+}
+
+int ecav_client_link_state(struct ecav_client *c, struct ecav_client_link *ret_link)
+{
+    struct ecav_client_link l = {0};
+    if (c == NULL || ret_link == NULL)
+        return -EINVAL;
+    if (c->command_writer > 0) {
+        dds_publication_matched_status_t pm;
+        if (dds_get_publication_matched_status(c->command_writer, &pm) < 0)
+            return -EIO;
+        l.command_readers = pm.current_count;
+    }
+    if (c->ack_reader > 0) {
+        dds_subscription_matched_status_t sm;
+        if (dds_get_subscription_matched_status(c->ack_reader, &sm) < 0)
+            return -EIO;
+        l.ack_writers = sm.current_count;
+    }
+    int err = status_lookup(c, c->valve_id, NULL);
+    if (err < 0 && err != -ENOENT)
+        return err;
+    l.status_seen = err == 0;
+    *ret_link = l;
+    return 0;
+}
+
+int ecav_client_wait_for_service(struct ecav_client *c, int timeout_ms)
+{
+    if (c == NULL)
+        return -EINVAL;
+    int err = ensure_command_endpoints(c);
+    if (err < 0)
+        return err;
+    int64_t deadline = deadline_of(timeout_ms);
+    for (;;) {
+        struct ecav_client_link l;
+        if ((err = ecav_client_link_state(c, &l)) < 0)
+            return err;
+        if (l.command_readers > 0 && l.ack_writers > 0 && l.status_seen)
+            return 0;
+        if ((err = wait_until(c->ws_link, deadline)) < 0)
+            return err;
+        if (err == 0)
+            return -ETIMEDOUT;
+    }
+}
+
+/* Take every queued ack; copy the one answering seq to *out. Returns 1 found, 0 not (yet), negative errno. */
+static int take_acks(struct ecav_client *c, uint32_t seq, ecav_CommandAck *out)
+{
+    int found = 0;
+    for (;;) {
+        void *buf[TAKE_BATCH] = {NULL};
+        dds_sample_info_t si[TAKE_BATCH];
+        dds_return_t n = dds_take(c->ack_reader, buf, si, TAKE_BATCH, TAKE_BATCH);
+        if (n < 0)
+            return errno_of(n);
+        for (dds_return_t i = 0; i < n; i++) {
+            const ecav_CommandAck *a = buf[i];
+            if (!found && si[i].valid_data && a->seq == seq && strcmp(a->valve_id, c->valve_id) == 0 &&
+                strcmp(a->client_id, c->client_id) == 0) {
+                memcpy(out, a, sizeof(*out));
+                found = 1;
+            }
+        }
+        if (n > 0)
+            dds_return_loan(c->ack_reader, buf, n);
+        if (n < TAKE_BATCH)
+            return found;
+    }
+}
+
+int ecav_client_send_command(struct ecav_client *c, ecav_CommandKind kind, double position_mm,
+                             uint32_t valid_for_ms, int timeout_ms, ecav_CommandAck *ret_ack)
+{
+    int err;
+    if (c == NULL || (unsigned)kind > (unsigned)ecav_CMD_ESTOP || !isfinite(position_mm))
+        return -EINVAL;
+    if ((err = ensure_command_endpoints(c)) < 0)
+        return err;
+
+    dds_publication_matched_status_t pm;
+    if (dds_get_publication_matched_status(c->command_writer, &pm) < 0)
+        return -EIO;
+    if (pm.current_count == 0)
+        return -ENOTCONN;
+
+    /* Acks still queued answer earlier commands (or other clients): drop them before sending. */
+    ecav_CommandAck ack;
+    if ((err = take_acks(c, 0, &ack)) < 0)
+        return err;
+
+    ecav_Command cmd;
+    memset(&cmd, 0, sizeof(cmd));
+    strcpy(cmd.valve_id, c->valve_id);
+    strcpy(cmd.client_id, c->client_id);
+    cmd.seq = c->seq++;
+    if (c->seq == 0)
+        c->seq = 1;
+    cmd.kind = kind;
+    cmd.position_mm = position_mm;
+    cmd.valid_for_ms = valid_for_ms;
+
+    int64_t deadline = deadline_of(timeout_ms);
+    dds_return_t rc = dds_write(c->command_writer, &cmd);
+    if (rc < 0)
+        return errno_of(rc);
+
+    for (;;) {
+        if ((err = take_acks(c, cmd.seq, &ack)) < 0)
+            return err;
+        if (err == 1) {
+            if (ret_ack != NULL)
+                *ret_ack = ack;
+            return ack.code == 0 ? 0 : ECAV_CLIENT_REJECTED;
+        }
+        if ((err = wait_until(c->ws_ack, deadline)) < 0)
+            return err;
+        if (err == 0)
+            return -ETIMEDOUT;
+    }
+}
+
+int ecav_client_get_status(struct ecav_client *c, const char *valve_id, int timeout_ms,
+                           ecav_Status *ret_status)
+{
+    if (c == NULL || ret_status == NULL)
+        return -EINVAL;
+    if (valve_id == NULL)
+        valve_id = c->valve_id;
+    if (!id_ok(valve_id, ECAV_CLIENT_VALVE_ID_MAX))
+        return -EINVAL;
+    int64_t deadline = deadline_of(timeout_ms);
+    for (;;) {
+        int err = status_lookup(c, valve_id, ret_status);
+        if (err != -ENOENT)
+            return err;
+        if ((err = wait_until(c->ws_status, deadline)) < 0)
+            return err;
+        if (err == 0)
+            return -ETIMEDOUT;
+    }
+}
+
+int ecav_client_list_valves(struct ecav_client *c, struct ecav_client_valve_name *ret_ids, size_t max)
+{
+    if (c == NULL || (ret_ids == NULL && max > 0))
+        return -EINVAL;
+    void **buf = calloc(LIST_MAX, sizeof(*buf));
+    dds_sample_info_t *si = calloc(LIST_MAX, sizeof(*si));
+    int count = -ENOMEM;
+    if (buf == NULL || si == NULL)
+        goto out_free;
+    dds_return_t n = dds_read_mask(c->status_reader, buf, si, LIST_MAX, LIST_MAX,
+                                   DDS_ANY_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_ALIVE_INSTANCE_STATE);
+    if (n < 0) {
+        count = errno_of(n);
+        goto out_free;
+    }
+    count = 0;
+    for (dds_return_t i = 0; i < n; i++) {
+        if (!si[i].valid_data)
+            continue;
+        const ecav_Status *s = buf[i];
+        if ((size_t)count < max)
+            snprintf(ret_ids[count].id, sizeof(ret_ids[count].id), "%s", s->valve_id);
+        count++;
+    }
+    if (n > 0)
+        dds_return_loan(c->status_reader, buf, n);
+out_free:
+    free(si);
+    free(buf);
+    return count;
+}
+
+int ecav_client_telemetry_subscribe(struct ecav_client *c)
+{
+    if (c == NULL)
+        return -EINVAL;
+    if (c->telemetry_reader > 0)
+        return 0;
+    int err = ensure_topic(c, ECAV_T_TELEMETRY);
+    if (err < 0)
+        return err;
+    dds_entity_t rd = new_reader(c, ECAV_T_TELEMETRY);
+    if (rd < 0)
+        return errno_of(rd);
+    dds_entity_t cond = dds_create_readcondition(rd, DDS_ANY_STATE);
+    if (cond < 0 || dds_waitset_attach(c->ws_telemetry, cond, 0) < 0) {
+        dds_delete(rd);
+        return -EIO;
+    }
+    c->telemetry_reader = rd;
+    c->telemetry_cond = cond;
+    return 0;
+}
+
+/* Take every queued batch, delivering those of our valve. Returns batches delivered, or negative errno;
+ * *stopped set when fn asked to stop. */
+static int take_telemetry(struct ecav_client *c, ecav_client_telemetry_fn fn, void *arg, bool *stopped)
+{
+    int delivered = 0;
+    for (;;) {
+        void *buf[TAKE_BATCH] = {NULL};
+        dds_sample_info_t si[TAKE_BATCH];
+        dds_return_t n = dds_take(c->telemetry_reader, buf, si, TAKE_BATCH, TAKE_BATCH);
+        if (n < 0)
+            return errno_of(n);
+        for (dds_return_t i = 0; i < n && !*stopped; i++) {
+            const ecav_Telemetry *b = buf[i];
+            if (!si[i].valid_data || strcmp(b->valve_id, c->valve_id) != 0)
+                continue;
+            delivered++;
+            if (fn != NULL && fn(b, arg) != 0)
+                *stopped = true;
+        }
+        if (n > 0)
+            dds_return_loan(c->telemetry_reader, buf, n);
+        if (n < TAKE_BATCH || *stopped)
+            return delivered;
+    }
+}
+
+int ecav_client_telemetry_poll(struct ecav_client *c, int timeout_ms, ecav_client_telemetry_fn fn, void *arg)
+{
+    if (c == NULL)
+        return -EINVAL;
+    int err = ecav_client_telemetry_subscribe(c);
+    if (err < 0)
+        return err;
+    int64_t deadline = deadline_of(timeout_ms);
+    bool stopped = false;
+    for (;;) {
+        int n = take_telemetry(c, fn, arg, &stopped);
+        if (n != 0 || stopped)
+            return n;
+        if ((err = wait_until(c->ws_telemetry, deadline)) < 0)
+            return err;
+        if (err == 0)
+            return 0;
+    }
+}
+
+void ecav_client_seq_init(struct ecav_client_seq_tracker *t)
+{
+    memset(t, 0, sizeof(*t));
+}
+
+uint64_t ecav_client_seq_update(struct ecav_client_seq_tracker *t, uint64_t seq)
+{
+    t->received++;
+    if (!t->started || seq == t->next) {
+        t->started = true;
+        t->next = seq + 1;
+        return 0;
+    }
+    if (seq > t->next) {
+        uint64_t lost = seq - t->next;
+        t->lost += lost;
+        t->gaps++;
+        t->next = seq + 1;
+        return lost;
+    }
+    if (seq + 1 == t->next) {
+        t->duplicates++;
+        return 0;
+    }
+    t->restarts++;
+    t->next = seq + 1;
+    return 0;
+}
+
+const char *ecav_client_state_name(ecav_ValveState s)
+{
+    switch (s) {
+    case ecav_VALVE_DISARMED:
+        return "DISARMED";
+    case ecav_VALVE_ARMED:
+        return "ARMED";
+    case ecav_VALVE_EXPERIMENT:
+        return "EXPERIMENT";
+    case ecav_VALVE_FAULT:
+        return "FAULT";
+    case ecav_VALVE_ESTOP:
+        return "ESTOP";
+    }
+    return "UNKNOWN";
+}
+
+const char *ecav_client_mode_name(ecav_ControlMode m)
+{
+    switch (m) {
+    case ecav_MODE_SAFE:
+        return "SAFE";
+    case ecav_MODE_OPEN:
+        return "OPEN";
+    case ecav_MODE_CLOSE:
+        return "CLOSE";
+    case ecav_MODE_POSITION:
+        return "POSITION";
+    case ecav_MODE_RELEASE:
+        return "RELEASE";
+    }
+    return "UNKNOWN";
+}
+
+const char *ecav_client_command_name(ecav_CommandKind k)
+{
+    switch (k) {
+    case ecav_CMD_ARM:
+        return "arm";
+    case ecav_CMD_DISARM:
+        return "disarm";
+    case ecav_CMD_OPEN:
+        return "open";
+    case ecav_CMD_CLOSE:
+        return "close";
+    case ecav_CMD_SET_POSITION:
+        return "position";
+    case ecav_CMD_STOP:
+        return "stop";
+    case ecav_CMD_RESET:
+        return "reset";
+    case ecav_CMD_ESTOP:
+        return "estop";
+    }
+    return "unknown";
+}
+
+const char *ecav_client_fault_name(uint32_t bit)
+{
+    switch (bit) {
+    case ecav_FAULT_COMMAND_EXPIRED:
+        return "command_expired";
+    case ecav_FAULT_OVERCURRENT_PEAK:
+        return "overcurrent_peak";
+    case ecav_FAULT_OVERCURRENT_CONT:
+        return "overcurrent_continuous";
+    case ecav_FAULT_POSITION_SENSOR:
+        return "position_sensor";
+    case ecav_FAULT_SUPPLY_PRESSURE:
+        return "supply_pressure";
+    case ecav_FAULT_FOLLOWING_ERROR:
+        return "following_error";
+    case ecav_FAULT_BACKEND_IO:
+        return "backend_io";
+    case ecav_FAULT_LOOP_OVERRUN:
+        return "loop_overrun";
+    case ecav_FAULT_SENSOR:
+        return "sensor";
+    case ecav_FAULT_COIL:
+        return "coil";
+    default:
+        return NULL;
+    }
+}
+
+char *ecav_client_fault_names(uint32_t faults, char *buf, size_t size)
+{
+    if (buf == NULL || size == 0)
+        return buf;
+    buf[0] = '\0';
+    if (faults == 0) {
+        snprintf(buf, size, "none");
+        return buf;
+    }
+    size_t len = 0;
+    for (unsigned i = 0; i < 32; i++) {
+        uint32_t bit = UINT32_C(1) << i;
+        if ((faults & bit) == 0)
+            continue;
+        const char *name = ecav_client_fault_name(bit);
+        char hex[16];
+        if (name == NULL) {
+            snprintf(hex, sizeof(hex), "0x%" PRIx32, bit);
+            name = hex;
+        }
+        int w = snprintf(buf + len, size - len, "%s%s", len > 0 ? "," : "", name);
+        if (w < 0 || (size_t)w >= size - len)
+            break; /* truncated: buf stays NUL-terminated */
+        len += (size_t)w;
+    }
+    return buf;
+}
+
+const char *ecav_client_errno_name(int err)
+{
+    if (err == 0 || err == INT_MIN)
+        return NULL;
+    return strerrorname_np(err < 0 ? -err : err);
+}

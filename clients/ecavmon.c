@@ -1,0 +1,509 @@
+/* ecavmon: live view of a valve's telemetry, and a lossless CSV recording of every sample. */
+#include <errno.h>
+#include <inttypes.h>
+#include <math.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <fcntl.h>
+#include <sys/ioctl.h>
+#include <unistd.h>
+
+#include "cli_util.h"
+#include "ecav/client.h"
+
+#define PROG              "ecavmon"
+#define DEFAULT_VALVE     "v1"
+#define MAX_DOMAIN_ID     232
+#define MAX_DURATION_S    31536000.0 /* one year */
+#define CSV_BUFFER        (4u << 20) /* CSV rows kept in memory between writes */
+#define CSV_ROW_MAX       1024       /* longest row csv_row can produce, with room to spare */
+#define CSV_FLUSH_NS      100000000  /* rows reach the file within this time (others may tail it live) */
+#define TTY_PERIOD_NS     100000000  /* live line refresh on a terminal, 10 Hz */
+#define PLAIN_PERIOD_NS   1000000000 /* one line per second otherwise */
+#define WAIT_SLICE_MS     100        /* longest wait, so signals and display stay responsive */
+#define WAITING_HINT_NS   3000000000 /* say what we wait for when nothing came for this long */
+#define EXIT_OK           0
+#define EXIT_RUNTIME      1
+#define EXIT_USAGE        2
+#define EXIT_NO_TELEMETRY 3
+#define EXIT_LOCAL        4
+
+#define CSV_HEADER                                                                                           \
+    "t_ns,seq,position_mm,velocity_mm_s,setpoint_mm,coil_open_a,coil_close_a,coil_open_v,coil_close_v,"      \
+    "p_supply_bar,p_a_bar,p_b_bar,flow_lpm,disk_rpm,applied_seq,state,mode,faults\n"
+
+enum opt_id { OPT_VALVE = 1, OPT_DOMAIN, OPT_CSV, OPT_DURATION, OPT_COUNT, OPT_QUIET, OPT_HELP };
+
+static const struct cli_opt options[] = {
+    {"valve-id", 0, true, OPT_VALVE}, {"domain", 0, true, OPT_DOMAIN},
+    {"csv", 0, true, OPT_CSV},        {"duration", 0, true, OPT_DURATION},
+    {"count", 0, true, OPT_COUNT},    {"quiet", 'q', false, OPT_QUIET},
+    {"help", 'h', false, OPT_HELP},   {NULL, 0, false, 0},
+};
+
+struct args {
+    const char *valve_id;
+    dds_domainid_t domain;
+    const char *csv_path; /* NULL: none; "-": stdout */
+    double duration_s;    /* 0: until stopped */
+    uint64_t count;       /* 0: unlimited */
+    bool quiet;
+};
+
+struct mon {
+    const struct args *a;
+    int csv_fd;    /* -1: no CSV */
+    char *csv_buf; /* whole rows only, written out by csv_flush */
+    size_t csv_len;
+    int csv_errno; /* first write error */
+    struct ecav_client_seq_tracker seq;
+    uint64_t samples; /* recorded */
+    uint64_t batches;
+    bool have_dropped;
+    uint64_t dropped_last; /* last Telemetry.dropped_total */
+    uint64_t dropped;      /* service drops while we listened */
+    bool have_last;
+    ecav_TelemetrySample last;
+    bool done; /* --count reached */
+};
+
+static volatile sig_atomic_t stop_signal;
+
+static void on_signal(int sig)
+{
+    stop_signal = sig;
+}
+
+static void usage_short(FILE *f)
+{
+    fprintf(f,
+            "usage: " PROG " [--valve-id ID] [--domain N] [--csv FILE] [--duration S] [--count N] [--quiet]\n"
+            "Try '" PROG " --help' for more information.\n");
+}
+
+static void help(void)
+{
+    printf(
+        "NAME\n"
+        "    " PROG " - live view and lossless CSV recording of an ECAV valve's telemetry\n"
+        "\n"
+        "SYNOPSIS\n"
+        "    " PROG " [--valve-id ID] [--domain N] [--csv FILE] [--duration S] [--count N] [--quiet]\n"
+        "\n"
+        "DESCRIPTION\n"
+        "    Subscribes to ecav/telemetry for one valve and shows one live line: sample time, state, mode,\n"
+        "    position and setpoint, coil currents, supply and port pressures, flow, samples per second and\n"
+        "    lost samples. On a terminal the line is rewritten 10 times a second; otherwise one line is\n"
+        "    printed per second. The line goes to stdout, or to stderr when the CSV goes to stdout.\n"
+        "\n"
+        "    Every sample carries a sequence number that the service increments once per control-loop\n"
+        "    tick; a jump is counted as lost samples (a jump backwards as a service restart). At the end a\n"
+        "    summary goes to stderr:\n"
+        "        " PROG ": received N samples in B batches, lost M samples in G gaps, service dropped D\n"
+        "    D counts the samples the service itself dropped before DDS while " PROG " was listening.\n"
+        "\n"
+        "    The CSV has one row per sample and this header:\n"
+        "        " CSV_HEADER
+        "    state and mode are names (DISARMED ARMED EXPERIMENT FAULT ESTOP; SAFE OPEN CLOSE\n"
+        "    POSITION RELEASE), faults is the decimal FAULT_* bit set, t_ns is the service's sample clock,\n"
+        "    a missing setpoint (not in POSITION mode) is \"nan\".\n"
+        "\n"
+        "OPTIONS\n"
+        "    --valve-id ID    valve to monitor (default \"" DEFAULT_VALVE "\")\n"
+        "    --domain N       DDS domain id 0..%d (default: from CYCLONEDDS_URI, else 0)\n"
+        "    --csv FILE       record every sample to FILE (\"-\": stdout); FILE is overwritten\n"
+        "    --duration S     stop after S seconds (a decimal number > 0)\n"
+        "    --count N        stop after N samples\n"
+        "    -q, --quiet      no live line (the summary is still printed)\n"
+        "    -h, --help       show this help\n"
+        "\n"
+        "    SIGINT (Ctrl-C) and SIGTERM stop cleanly: the CSV is flushed and the summary printed.\n"
+        "\n"
+        "EXIT STATUS\n"
+        "    0  stopped by --duration, --count or a signal\n"
+        "    1  the CSV could not be opened or written, or reading telemetry failed\n"
+        "    2  usage error\n"
+        "    3  --duration was given and no telemetry at all arrived within it\n"
+        "    4  local failure (DDS could not be set up, e.g. a bad CYCLONEDDS_URI)\n"
+        "\n"
+        "EXAMPLES\n"
+        "    " PROG "\n"
+        "    " PROG " --valve-id v2 --csv run1.csv --duration 10\n"
+        "    " PROG " --quiet --count 50000 --csv - | gzip > run2.csv.gz\n",
+        MAX_DOMAIN_ID);
+}
+
+__attribute__((format(printf, 1, 2))) static int usage_error(const char *fmt, ...)
+{
+    va_list ap;
+    fputs(PROG ": ", stderr);
+    va_start(ap, fmt);
+    vfprintf(stderr, fmt, ap);
+    va_end(ap);
+    fputc('\n', stderr);
+    usage_short(stderr);
+    return EXIT_USAGE;
+}
+
+/* Returns -1 to go on, else the exit code. */
+static int parse_args(int argc, char **argv, struct args *a)
+{
+    struct cli_scan sc = {.idx = 1};
+    char err[160];
+    const char *arg, *why;
+    uint64_t v;
+    int id;
+
+    while ((id = cli_next(&sc, argc, argv, options, &arg, err, sizeof(err))) != CLI_END) {
+        switch (id) {
+        case CLI_ERROR:
+            return usage_error("%s", err);
+        case CLI_POSITIONAL:
+            return usage_error("unexpected argument '%.64s'", arg);
+        case OPT_HELP:
+            help();
+            return EXIT_OK;
+        case OPT_VALVE:
+            if (arg[0] == '\0' || strlen(arg) > ECAV_CLIENT_VALVE_ID_MAX)
+                return usage_error("--valve-id: must be 1 to %d characters", ECAV_CLIENT_VALVE_ID_MAX);
+            a->valve_id = arg;
+            break;
+        case OPT_DOMAIN:
+            if (cli_parse_u64(arg, 0, MAX_DOMAIN_ID, &v, &why) < 0)
+                return usage_error("--domain '%s': %s (expected 0..%d)", arg, why, MAX_DOMAIN_ID);
+            a->domain = (dds_domainid_t)v;
+            break;
+        case OPT_CSV:
+            if (arg[0] == '\0')
+                return usage_error("--csv: empty file name");
+            a->csv_path = arg;
+            break;
+        case OPT_DURATION:
+            if (cli_parse_double(arg, &a->duration_s, &why) < 0)
+                return usage_error("--duration '%.64s': %s", arg, why);
+            if (!(a->duration_s > 0.0) || a->duration_s > MAX_DURATION_S)
+                return usage_error("--duration '%.64s': out of range (expected > 0 and <= %.0f seconds)", arg,
+                                   MAX_DURATION_S);
+            break;
+        case OPT_COUNT:
+            if (cli_parse_u64(arg, 1, UINT64_MAX, &v, &why) < 0)
+                return usage_error("--count '%.64s': %s (expected a whole number >= 1)", arg, why);
+            a->count = v;
+            break;
+        case OPT_QUIET:
+            a->quiet = true;
+            break;
+        default:
+            return usage_error("internal: unhandled option");
+        }
+    }
+    return -1;
+}
+
+static int64_t mono_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
+}
+
+/* Write out the buffered rows. The buffer only ever holds whole rows, so the file always ends with a complete
+ * row and can be read (tail, awk) while ecavmon records. */
+static void csv_flush(struct mon *m)
+{
+    size_t off = 0;
+    while (off < m->csv_len && m->csv_errno == 0) {
+        ssize_t w = write(m->csv_fd, m->csv_buf + off, m->csv_len - off);
+        if (w <= 0) {
+            if (w == 0)
+                m->csv_errno = EIO;
+            else if (errno != EINTR)
+                m->csv_errno = errno;
+            continue;
+        }
+        off += (size_t)w;
+    }
+    m->csv_len = 0;
+}
+
+static void csv_row(struct mon *m, const ecav_TelemetrySample *s)
+{
+    if (CSV_BUFFER - m->csv_len < CSV_ROW_MAX)
+        csv_flush(m);
+    int w = snprintf(
+        m->csv_buf + m->csv_len, CSV_BUFFER - m->csv_len,
+        "%" PRIu64 ",%" PRIu64 ",%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%" PRIu32
+        ",%s,%s,%" PRIu32 "\n",
+        s->t_ns, s->seq, s->position_mm, s->velocity_mm_s, s->setpoint_mm, s->coil_open_a, s->coil_close_a,
+        s->coil_open_v, s->coil_close_v, s->p_supply_bar, s->p_a_bar, s->p_b_bar, s->flow_lpm, s->disk_rpm,
+        s->applied_seq, ecav_client_state_name(s->state), ecav_client_mode_name(s->mode), s->faults);
+    if (w > 0 && (size_t)w < CSV_BUFFER - m->csv_len)
+        m->csv_len += (size_t)w;
+}
+
+static int on_batch(const ecav_Telemetry *b, void *arg)
+{
+    struct mon *m = arg;
+    uint32_t n = b->samples._length;
+
+    if (!m->have_dropped) {
+        m->have_dropped = true;
+    } else if (b->dropped_total >= m->dropped_last) {
+        m->dropped += b->dropped_total - m->dropped_last;
+    } else {
+        m->dropped += b->dropped_total; /* service restarted: its counter started again */
+    }
+    m->dropped_last = b->dropped_total;
+
+    if (n > 0 && b->samples._buffer == NULL)
+        return 0; /* malformed; cannot happen with Cyclone's deserializer */
+    if (n > 0)
+        m->batches++;
+    for (uint32_t i = 0; i < n; i++) {
+        const ecav_TelemetrySample *s = &b->samples._buffer[i];
+        if (m->a->count != 0 && m->samples >= m->a->count) {
+            m->done = true;
+            return 1;
+        }
+        (void)ecav_client_seq_update(&m->seq, s->seq);
+        if (m->csv_fd >= 0 && m->csv_errno == 0)
+            csv_row(m, s);
+        m->samples++;
+        m->last = *s;
+        m->have_last = true;
+    }
+    if (m->a->count != 0 && m->samples >= m->a->count) {
+        m->done = true;
+        return 1;
+    }
+    return m->csv_errno != 0; /* stop at the first write error */
+}
+
+static void fmt_num(char *buf, size_t size, int width, int prec, double v)
+{
+    if (!isfinite(v)) {
+        snprintf(buf, size, "%*s", width, "-");
+        return;
+    }
+    if (fabs(v) < 0.5 * pow(10.0, -prec))
+        v = 0.0; /* no "-0.000" */
+    snprintf(buf, size, "%*.*f", width, prec, v);
+}
+
+/* Terminal width, for cutting the live line so that \r can rewrite it. */
+static size_t tty_columns(FILE *f)
+{
+    struct winsize ws;
+    if (ioctl(fileno(f), TIOCGWINSZ, &ws) == 0 && ws.ws_col > 10)
+        return ws.ws_col;
+    return 80;
+}
+
+/* The live line (without line end). */
+static void live_line(FILE *f, const struct mon *m, double rate, bool tty)
+{
+    const ecav_TelemetrySample *s = &m->last;
+    char line[512], x[24], sp[24], io[24], ic[24], ps[24], pa[24], pb[24], q[24];
+    if (!m->have_last) {
+        snprintf(line, sizeof(line), "waiting for telemetry of valve '%s' ...", m->a->valve_id);
+    } else {
+        fmt_num(x, sizeof(x), 7, 4, s->position_mm);
+        fmt_num(sp, sizeof(sp), 7, 4, s->setpoint_mm);
+        fmt_num(io, sizeof(io), 5, 3, s->coil_open_a);
+        fmt_num(ic, sizeof(ic), 5, 3, s->coil_close_a);
+        fmt_num(ps, sizeof(ps), 5, 1, s->p_supply_bar);
+        fmt_num(pa, sizeof(pa), 5, 1, s->p_a_bar);
+        fmt_num(pb, sizeof(pb), 5, 1, s->p_b_bar);
+        fmt_num(q, sizeof(q), 6, 2, s->flow_lpm);
+        snprintf(line, sizeof(line),
+                 "%9.3fs %-8s %-8s x %s sp %s mm I %s/%s A p %s/%s/%s bar Q %s lpm %5.0f/s lost %" PRIu64,
+                 (double)s->t_ns * 1e-9, ecav_client_state_name(s->state), ecav_client_mode_name(s->mode), x,
+                 sp, io, ic, ps, pa, pb, q, rate, m->seq.lost);
+    }
+    if (tty) {
+        size_t cols = tty_columns(f);
+        if (strlen(line) >= cols)
+            line[cols - 1] = '\0';
+        fprintf(f, "\r%s\033[K", line);
+    } else {
+        fputs(line, f);
+    }
+}
+
+static int open_csv(struct mon *m, const char *path)
+{
+    m->csv_buf = malloc(CSV_BUFFER);
+    if (m->csv_buf == NULL) {
+        fprintf(stderr, PROG ": out of memory for the CSV buffer\n");
+        return -1;
+    }
+    if (strcmp(path, "-") == 0) {
+        m->csv_fd = STDOUT_FILENO;
+    } else {
+        m->csv_fd = open(path, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+        if (m->csv_fd < 0) {
+            fprintf(stderr, PROG ": cannot open '%s' for writing: %s\n", path, strerror(errno));
+            free(m->csv_buf);
+            m->csv_buf = NULL;
+            return -1;
+        }
+    }
+    memcpy(m->csv_buf, CSV_HEADER, strlen(CSV_HEADER));
+    m->csv_len = strlen(CSV_HEADER);
+    csv_flush(m);
+    return 0;
+}
+
+/* Write out what is left and close; returns 0 or the first write error. */
+static int close_csv(struct mon *m)
+{
+    if (m->csv_fd < 0)
+        return 0;
+    csv_flush(m);
+    if (m->csv_fd != STDOUT_FILENO && close(m->csv_fd) != 0 && m->csv_errno == 0)
+        m->csv_errno = errno;
+    m->csv_fd = -1;
+    free(m->csv_buf);
+    m->csv_buf = NULL;
+    return m->csv_errno;
+}
+
+static int monitor(struct ecav_client *c, struct mon *m, FILE *live, bool tty)
+{
+    const struct args *a = m->a;
+    const int64_t start = mono_ns();
+    const int64_t end = a->duration_s > 0 ? start + (int64_t)(a->duration_s * 1e9) : INT64_MAX;
+    const int64_t period = tty ? TTY_PERIOD_NS : PLAIN_PERIOD_NS;
+    int64_t next_line = start + period;
+    int64_t next_flush = start + CSV_FLUSH_NS;
+    int64_t line_t = start;
+    uint64_t line_samples = 0;
+    bool hinted = false;
+
+    while (stop_signal == 0 && !m->done && m->csv_errno == 0) {
+        int64_t now = mono_ns();
+        if (now >= end)
+            break;
+        int64_t until = end < next_line ? end : next_line;
+        if (m->csv_fd >= 0 && next_flush < until)
+            until = next_flush;
+        int wait_ms = (int)((until - now + 999999) / 1000000);
+        if (wait_ms > WAIT_SLICE_MS)
+            wait_ms = WAIT_SLICE_MS;
+        int r = ecav_client_telemetry_poll(c, wait_ms, on_batch, m);
+        if (r < 0) {
+            if (live != NULL && tty)
+                fputc('\n', live);
+            fprintf(stderr, PROG ": reading telemetry failed: %s\n", strerror(-r));
+            return EXIT_RUNTIME;
+        }
+        now = mono_ns();
+        if (m->csv_fd >= 0 && now >= next_flush) {
+            csv_flush(m);
+            next_flush = now + CSV_FLUSH_NS;
+        }
+        if (!hinted && m->samples == 0 && now - start >= WAITING_HINT_NS) {
+            hinted = true;
+            if (live != NULL && tty)
+                fputs("\r\033[K", live);
+            fprintf(stderr,
+                    PROG
+                    ": no telemetry yet from valve '%s' on domain %u (is the service running? same domain "
+                    "/ CYCLONEDDS_URI?)\n",
+                    a->valve_id, (unsigned)ecav_client_domain_id(c));
+        }
+        if (now >= next_line) {
+            double rate = (double)(m->samples - line_samples) * 1e9 / (double)(now - line_t);
+            line_samples = m->samples;
+            line_t = now;
+            next_line += period;
+            if (next_line <= now)
+                next_line = now + period;
+            if (live != NULL) {
+                live_line(live, m, rate, tty);
+                if (!tty)
+                    fputc('\n', live);
+                fflush(live);
+            }
+        }
+    }
+    if (live != NULL && tty)
+        fputc('\n', live);
+    return EXIT_OK;
+}
+
+int main(int argc, char **argv)
+{
+    struct args a = {.valve_id = DEFAULT_VALVE, .domain = DDS_DOMAIN_DEFAULT};
+    int rc = parse_args(argc, argv, &a);
+    if (rc >= 0)
+        return rc;
+
+    struct mon m = {.a = &a, .csv_fd = -1};
+    ecav_client_seq_init(&m.seq);
+
+    struct sigaction sa;
+    memset(&sa, 0, sizeof(sa));
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    signal(SIGPIPE, SIG_IGN); /* a closed pipe shows up as a write error */
+
+    struct ecav_client_options opts;
+    ecav_client_options_init(&opts);
+    opts.domain = a.domain;
+    opts.program = PROG;
+    struct ecav_client *c;
+    int r = ecav_client_create(a.valve_id, &opts, &c);
+    if (r < 0) {
+        cli_report_join_error(PROG, a.domain, r);
+        return EXIT_LOCAL;
+    }
+    if ((r = ecav_client_telemetry_subscribe(c)) < 0) {
+        fprintf(stderr, PROG ": cannot subscribe to telemetry: %s\n", strerror(-r));
+        ecav_client_destroy(c);
+        return EXIT_LOCAL;
+    }
+    if (a.csv_path != NULL && open_csv(&m, a.csv_path) < 0) {
+        ecav_client_destroy(c);
+        return EXIT_RUNTIME;
+    }
+
+    FILE *live = NULL;
+    if (!a.quiet)
+        live = m.csv_fd == STDOUT_FILENO ? stderr : stdout;
+    bool tty = live != NULL && isatty(fileno(live));
+
+    rc = monitor(c, &m, live, tty);
+    unsigned domain = (unsigned)ecav_client_domain_id(c);
+    ecav_client_destroy(c);
+
+    int werr = close_csv(&m);
+    if (werr != 0) {
+        fprintf(stderr, PROG ": writing the CSV to '%s' failed: %s\n", a.csv_path, strerror(werr));
+        rc = EXIT_RUNTIME;
+    }
+    fprintf(stderr,
+            PROG ": received %" PRIu64 " samples in %" PRIu64 " batches, lost %" PRIu64 " samples in %" PRIu64
+                 " gaps, service dropped %" PRIu64 "\n",
+            m.samples, m.batches, m.seq.lost, m.seq.gaps, m.dropped);
+    if (m.seq.restarts > 0 || m.seq.duplicates > 0)
+        fprintf(stderr,
+                PROG ": sample seq restarted %" PRIu64 " times (service restart), %" PRIu64 " duplicates\n",
+                m.seq.restarts, m.seq.duplicates);
+    if (rc == EXIT_OK && a.duration_s > 0 && m.samples == 0 && stop_signal == 0) {
+        fprintf(
+            stderr,
+            PROG
+            ": no telemetry from valve '%s' on domain %u within %g s (is the service running? same domain "
+            "/ CYCLONEDDS_URI?)\n",
+            a.valve_id, domain, a.duration_s);
+        rc = EXIT_NO_TELEMETRY;
+    }
+    return rc;
+}

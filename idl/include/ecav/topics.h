@@ -1,0 +1,58 @@
+/* Topic names and QoS of the ecav DDS data model.
+ *
+ * Every reader and writer in ecav (service and clients) gets its QoS from here, so both sides always match
+ * and no Cyclone default (which differs between readers and writers) is relied on. Lab programs written in
+ * other languages must use the same settings; README.md "Topics" lists them.
+ */
+#ifndef ECAV_TOPICS_H
+#define ECAV_TOPICS_H
+
+#include <dds/dds.h>
+
+#include "ecav.h" /* generated from ecav.idl */
+
+#define ECAV_TOPIC_COMMAND           "ecav/command"
+#define ECAV_TOPIC_COMMAND_ACK       "ecav/command_ack"
+#define ECAV_TOPIC_STATUS            "ecav/status"
+#define ECAV_TOPIC_TELEMETRY         "ecav/telemetry"
+#define ECAV_TOPIC_EXPERIMENT_CONFIG "ecav/experiment_config"
+#define ECAV_TOPIC_EXPERIMENT_RESULT "ecav/experiment_result"
+
+/* Status heartbeat: the service republishes Status at least this often; readers use it as their deadline. */
+#define ECAV_STATUS_HEARTBEAT_MS 500
+
+/* History depth of telemetry readers and writers, in batches. */
+#define ECAV_TELEMETRY_DEPTH 256
+
+enum ecav_topic_id {
+    ECAV_T_COMMAND,
+    ECAV_T_COMMAND_ACK,
+    ECAV_T_STATUS,
+    ECAV_T_TELEMETRY,
+    ECAV_T_EXPERIMENT_CONFIG,
+    ECAV_T_EXPERIMENT_RESULT,
+    ECAV_T_COUNT
+};
+
+/* Topic name and type descriptor of a topic. */
+const char *ecav_topic_name(enum ecav_topic_id id);
+const dds_topic_descriptor_t *ecav_topic_descriptor(enum ecav_topic_id id);
+
+/* A new QoS object for a reader or writer of the topic; free with dds_delete_qos().
+ * Commands, acks: reliable, volatile, keep-all (no command or ack is ever overwritten; a writer that outruns
+ *   its readers is flow-controlled instead).
+ * Status, experiment config: reliable, transient-local, keep-last 1 (late joiners get the latest). The
+ *   service reads experiment configs with a volatile reader (ecav_qos_service_config_reader) so a config
+ *   written before it started is never run.
+ * Experiment results: reliable, transient-local, keep-last 8.
+ * Telemetry: reliable, volatile, keep-last ECAV_TELEMETRY_DEPTH batches; writer blocks at most 5 ms
+ * (only the service's DDS thread writes it, never the control loop). */
+dds_qos_t *ecav_qos(enum ecav_topic_id id);
+
+/* The service's experiment-config reader: as ecav_qos(ECAV_T_EXPERIMENT_CONFIG) but volatile. */
+dds_qos_t *ecav_qos_service_config_reader(void);
+
+/* Create the topic on a participant. Returns the topic entity or a negative DDS return code. */
+dds_entity_t ecav_topic_create(dds_entity_t participant, enum ecav_topic_id id);
+
+#endif

@@ -1,0 +1,848 @@
+/* ecavd service: control-loop thread, DDS thread and the queues between them (see service.h). */
+#include "ecav/service.h"
+
+#include <errno.h>
+#include <math.h>
+#include <pthread.h>
+#include <sched.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+#include <time.h>
+
+#include <dds/dds.h>
+#include <systemd/sd-daemon.h>
+
+#include "ecav/backend.h"
+#include "ecav/controller.h"
+#include "ecav/spsc.h"
+#include "ecav/topics.h"
+#include "ecav/types.h"
+
+/* The core's numbers are the IDL's numbers: checked here, where both are visible. */
+_Static_assert(ECAV_FAULT_COMMAND_EXPIRED == ecav_FAULT_COMMAND_EXPIRED, "fault bits");
+_Static_assert(ECAV_FAULT_OVERCURRENT_PEAK == ecav_FAULT_OVERCURRENT_PEAK, "fault bits");
+_Static_assert(ECAV_FAULT_OVERCURRENT_CONT == ecav_FAULT_OVERCURRENT_CONT, "fault bits");
+_Static_assert(ECAV_FAULT_POSITION_SENSOR == ecav_FAULT_POSITION_SENSOR, "fault bits");
+_Static_assert(ECAV_FAULT_SUPPLY_PRESSURE == ecav_FAULT_SUPPLY_PRESSURE, "fault bits");
+_Static_assert(ECAV_FAULT_FOLLOWING_ERROR == ecav_FAULT_FOLLOWING_ERROR, "fault bits");
+_Static_assert(ECAV_FAULT_BACKEND_IO == ecav_FAULT_BACKEND_IO, "fault bits");
+_Static_assert(ECAV_FAULT_LOOP_OVERRUN == ecav_FAULT_LOOP_OVERRUN, "fault bits");
+_Static_assert(ECAV_FAULT_SENSOR == ecav_FAULT_SENSOR, "fault bits");
+_Static_assert(ECAV_FAULT_COIL == ecav_FAULT_COIL, "fault bits");
+_Static_assert((int)CTL_DISARMED == (int)ecav_VALVE_DISARMED && (int)CTL_ESTOP == (int)ecav_VALVE_ESTOP,
+               "states");
+_Static_assert((int)CTL_CMD_ARM == (int)ecav_CMD_ARM && (int)CTL_CMD_ESTOP == (int)ecav_CMD_ESTOP,
+               "commands");
+_Static_assert((int)CTL_MODE_SAFE == (int)ecav_MODE_SAFE && (int)CTL_MODE_RELEASE == (int)ecav_MODE_RELEASE,
+               "modes");
+
+#define CMD_QUEUE        256
+#define EVENT_QUEUE      1024
+#define TAKE_BATCH       32
+#define LAT_BINS         10000 /* wake-up latency histogram: 1 us bins, last bin is ">= 9999 us" */
+#define DDS_POLL_NS      DDS_MSECS(1)
+#define FLUSH_AGE_NS     5000000 /* publish a partial telemetry batch once its oldest sample is this old */
+#define MAX_CLIENTS      256     /* commanders whose last seq is remembered (replay / reordering check) */
+#define CLIENT_FORGET_NS (60LL * 1000000000) /* a client silent this long is forgotten */
+
+/* DDS thread -> loop: one command to apply. */
+struct cmd_msg {
+    struct ctl_command cmd;
+    char client_id[65];
+};
+
+/* Loop -> DDS thread: the verdict on a command, or a change of the valve's state. */
+enum event_type { EV_ACK, EV_STATUS };
+struct event_msg {
+    enum event_type type;
+    uint32_t seq;
+    int32_t code;
+    char client_id[65];
+    char reason[161];
+    /* EV_STATUS */
+    enum ctl_state state;
+    enum ctl_mode mode;
+    uint32_t faults;
+    double setpoint_mm;
+};
+
+struct valve {
+    char id[33];
+    const struct ecav_backend_ops *ops;
+    void *be;
+    struct ecav_backend_info info;
+    struct ctl *ctl;
+    struct spsc *cmd_q; /* DDS -> loop */
+    struct spsc *ev_q;  /* loop -> DDS */
+    struct spsc *tel_q; /* loop -> DDS: ecav_TelemetrySample */
+
+    /* Loop-thread state. */
+    uint64_t sample_seq;
+    uint32_t io_faults; /* backend I/O errors seen, fed to the next ctl_step */
+    struct ctl_output last;
+    bool have_last;
+    char last_client[65];
+    _Atomic uint64_t tel_dropped;
+    _Atomic uint64_t ev_dropped;
+
+    /* DDS-thread state. */
+    ecav_TelemetrySample batch[128];
+    uint32_t nbatch;
+    int64_t batch_first_wall_ns;
+    uint64_t batch_seq;
+    uint64_t tel_published;
+    ecav_Status status;
+    bool status_dirty;
+    int64_t status_next_ns;
+};
+
+/* Last seq seen from one client_id (DDS thread only). */
+struct client_seq {
+    char id[65];
+    uint32_t last_seq;
+    int64_t last_ns;
+};
+
+struct svc {
+    struct ecav_config cfg;
+    int64_t period_ns;
+    bool free_running;
+    struct valve valves[ECAV_CONFIG_MAX_VALVES];
+    size_t nvalves;
+
+    dds_entity_t participant, t[ECAV_T_COUNT];
+    dds_entity_t rd_cmd, wr_ack, wr_status, wr_tel, waitset, rc_cmd;
+
+    pthread_t loop_thread, dds_thread;
+    bool loop_started, dds_started;
+    _Atomic int stop_req;  /* set by svc_stop */
+    _Atomic int loop_done; /* loop has driven everything safe and exited */
+    int loop_rc, dds_rc;
+
+    /* Loop statistics (written by the loop, read by the DDS thread). */
+    _Atomic uint64_t lat_bins[LAT_BINS];
+    _Atomic uint64_t lat_max_ns;
+    _Atomic uint64_t loop_count;
+    _Atomic uint64_t overruns;
+    uint64_t lat_snapshot[LAT_BINS]; /* DDS thread's copy for percentiles */
+
+    /* DDS thread only. */
+    struct client_seq clients[MAX_CLIENTS];
+    uint64_t watchdog_loop_count; /* loop_count at the last systemd watchdog ping */
+    int64_t watchdog_next_ns, watchdog_period_ns;
+};
+
+static int64_t now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000000000 + ts.tv_nsec;
+}
+
+static struct timespec to_ts(int64_t ns)
+{
+    struct timespec ts = {.tv_sec = ns / 1000000000, .tv_nsec = ns % 1000000000};
+    return ts;
+}
+
+static const struct ecav_backend_ops *const backends[] = {&ecav_backend_sim, &ecav_backend_hw};
+
+const struct ecav_backend_ops *ecav_backend_find(const char *name)
+{
+    for (size_t i = 0; i < sizeof(backends) / sizeof(backends[0]); i++)
+        if (strcmp(backends[i]->name, name) == 0)
+            return backends[i];
+    return NULL;
+}
+
+/* ---------------------------------------------------------------- loop thread */
+
+static void push_event(struct valve *v, const struct event_msg *ev)
+{
+    if (spsc_push(v->ev_q, ev) < 0)
+        atomic_fetch_add_explicit(&v->ev_dropped, 1, memory_order_relaxed);
+}
+
+static void apply_commands(struct valve *v)
+{
+    struct cmd_msg m;
+    struct event_msg ev;
+    while (spsc_pop(v->cmd_q, &m) == 0) {
+        memset(&ev, 0, sizeof(ev));
+        ev.type = EV_ACK;
+        ev.seq = m.cmd.seq;
+        memcpy(ev.client_id, m.client_id, sizeof(ev.client_id));
+        ev.code = ctl_command(v->ctl, &m.cmd, ev.reason, sizeof(ev.reason));
+        if (ev.code == 0)
+            memcpy(v->last_client, m.client_id, sizeof(v->last_client));
+        push_event(v, &ev);
+    }
+}
+
+static void fill_sample(struct valve *v, const struct ecav_sensors *s, const struct ctl_output *o,
+                        int64_t t_ns, ecav_TelemetrySample *ts)
+{
+    ts->t_ns = (uint64_t)t_ns;
+    ts->seq = v->sample_seq++;
+    ts->position_mm = s->position_mm;
+    ts->velocity_mm_s = o->velocity_mm_s;
+    ts->setpoint_mm = o->setpoint_mm;
+    ts->coil_open_a = s->coil_a[ECAV_COIL_OPEN];
+    ts->coil_close_a = s->coil_a[ECAV_COIL_CLOSE];
+    ts->coil_open_v =
+        o->drive.coil[ECAV_COIL_OPEN].polarity * o->drive.coil[ECAV_COIL_OPEN].duty * o->drive.supply_v;
+    ts->coil_close_v =
+        o->drive.coil[ECAV_COIL_CLOSE].polarity * o->drive.coil[ECAV_COIL_CLOSE].duty * o->drive.supply_v;
+    ts->p_supply_bar = s->p_supply_bar;
+    ts->p_a_bar = s->p_a_bar;
+    ts->p_b_bar = s->p_b_bar;
+    ts->flow_lpm = s->flow_lpm;
+    ts->disk_rpm = s->disk_rpm;
+    ts->applied_seq = o->applied_seq;
+    ts->state = (ecav_ValveState)o->state;
+    ts->mode = (ecav_ControlMode)o->mode;
+    ts->faults = o->faults;
+}
+
+/* One tick of one valve. dt_ns is the time since its previous tick. */
+static void valve_tick(struct svc *s, struct valve *v, int64_t t_ns, int64_t dt_ns, uint32_t loop_faults)
+{
+    struct ecav_sensors sens;
+    memset(&sens, 0, sizeof(sens));
+    apply_commands(v);
+    if (v->ops->read(v->be, &sens) < 0)
+        v->io_faults |= ECAV_FAULT_BACKEND_IO;
+
+    struct ctl_input in = {.sensors = sens, .faults = loop_faults | v->io_faults};
+    struct ctl_output out;
+    ctl_step(v->ctl, &in, dt_ns, &out);
+
+    if (v->ops->write(v->be, &out.drive) < 0) {
+        v->io_faults |= ECAV_FAULT_BACKEND_IO;
+        v->ops->safe(v->be);
+    }
+    if (v->ops->tick(v->be, dt_ns) < 0) {
+        v->io_faults |= ECAV_FAULT_BACKEND_IO;
+        v->ops->safe(v->be);
+    }
+
+    ecav_TelemetrySample ts;
+    fill_sample(v, &sens, &out, t_ns, &ts);
+    if (s->free_running) {
+        /* Simulated time: wait for room rather than lose a sample (the clock does not run meanwhile). */
+        while (spsc_push(v->tel_q, &ts) < 0 && !atomic_load(&s->loop_done)) {
+            struct timespec d = {0, 100000};
+            nanosleep(&d, NULL);
+        }
+    } else if (spsc_push(v->tel_q, &ts) < 0) {
+        atomic_fetch_add_explicit(&v->tel_dropped, 1, memory_order_relaxed);
+    }
+
+    if (!v->have_last || out.state != v->last.state || out.mode != v->last.mode ||
+        out.faults != v->last.faults || out.applied_seq != v->last.applied_seq) {
+        struct event_msg ev;
+        memset(&ev, 0, sizeof(ev));
+        ev.type = EV_STATUS;
+        ev.state = out.state;
+        ev.mode = out.mode;
+        ev.faults = out.faults;
+        ev.seq = out.applied_seq;
+        ev.setpoint_mm = out.setpoint_mm;
+        memcpy(ev.client_id, v->last_client, sizeof(ev.client_id));
+        snprintf(ev.reason, sizeof(ev.reason), "%s", out.fault_reason ? out.fault_reason : "");
+        push_event(v, &ev);
+    }
+    v->last = out;
+    v->have_last = true;
+}
+
+static void record_latency(struct svc *s, int64_t late_ns)
+{
+    if (late_ns < 0)
+        late_ns = 0;
+    int64_t us = late_ns / 1000;
+    size_t bin = us >= LAT_BINS ? LAT_BINS - 1 : (size_t)us;
+    atomic_fetch_add_explicit(&s->lat_bins[bin], 1, memory_order_relaxed);
+    if ((uint64_t)late_ns > atomic_load_explicit(&s->lat_max_ns, memory_order_relaxed))
+        atomic_store_explicit(&s->lat_max_ns, (uint64_t)late_ns, memory_order_relaxed);
+}
+
+static void *loop_main(void *arg)
+{
+    struct svc *s = arg;
+    const int64_t period = s->period_ns;
+    const int64_t fault_late_ns = (int64_t)(s->cfg.overrun_fault_ms * 1e6);
+    int64_t deadline = now_ns() + period;
+    int64_t sim_t = 0;
+    int64_t stop_at = -1; /* tick time after which the loop exits (shutdown_ms after the stop request) */
+    int64_t prev_t = deadline - period;
+
+    for (;;) {
+        int64_t t, dt;
+        uint32_t loop_faults = 0;
+        if (s->free_running) {
+            sim_t += period;
+            t = sim_t;
+            dt = period;
+        } else {
+            struct timespec ts = to_ts(deadline);
+            while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) == EINTR)
+                ;
+            t = now_ns();
+            int64_t late = t - deadline;
+            record_latency(s, late);
+            if (late >= period) {
+                /* Missed deadlines: count them and resynchronise to the next one in the future. */
+                int64_t missed = late / period;
+                atomic_fetch_add_explicit(&s->overruns, (uint64_t)missed, memory_order_relaxed);
+                deadline += missed * period;
+            }
+            if (late > fault_late_ns)
+                loop_faults |= ECAV_FAULT_LOOP_OVERRUN;
+            dt = t - prev_t;
+            if (dt < period / 2)
+                dt = period / 2;
+            prev_t = t;
+            deadline += period;
+        }
+
+        if (stop_at < 0 && atomic_load_explicit(&s->stop_req, memory_order_acquire)) {
+            /* Shutdown: disarm every valve (coils off) and keep ticking for shutdown_ms. */
+            for (size_t i = 0; i < s->nvalves; i++) {
+                struct ctl_command c = {.kind = CTL_CMD_DISARM, .seq = 0};
+                char reason[80];
+                (void)ctl_command(s->valves[i].ctl, &c, reason, sizeof(reason));
+            }
+            stop_at = t + (int64_t)s->cfg.shutdown_ms * 1000000;
+        }
+
+        for (size_t i = 0; i < s->nvalves; i++)
+            valve_tick(s, &s->valves[i], t, dt, loop_faults);
+        atomic_fetch_add_explicit(&s->loop_count, 1, memory_order_relaxed);
+
+        if (stop_at >= 0 && t >= stop_at)
+            break;
+    }
+    for (size_t i = 0; i < s->nvalves; i++)
+        s->valves[i].ops->safe(s->valves[i].be);
+    atomic_store_explicit(&s->loop_done, 1, memory_order_release);
+    return NULL;
+}
+
+/* ---------------------------------------------------------------- DDS thread */
+
+static struct valve *find_valve(struct svc *s, const char *id)
+{
+    for (size_t i = 0; i < s->nvalves; i++)
+        if (strcmp(s->valves[i].id, id) == 0)
+            return &s->valves[i];
+    return NULL;
+}
+
+static void write_ack(struct svc *s, const char *valve_id, const char *client_id, uint32_t seq, int32_t code,
+                      const char *reason)
+{
+    ecav_CommandAck ack;
+    memset(&ack, 0, sizeof(ack));
+    snprintf(ack.valve_id, sizeof(ack.valve_id), "%s", valve_id);
+    snprintf(ack.client_id, sizeof(ack.client_id), "%s", client_id);
+    ack.seq = seq;
+    ack.code = code;
+    snprintf(ack.reason, sizeof(ack.reason), "%s", reason);
+    dds_return_t rc = dds_write(s->wr_ack, &ack);
+    if (rc < 0)
+        fprintf(stderr, "ecavd: writing ack for %s seq %u: %s\n", client_id, seq, dds_strretcode(rc));
+}
+
+/* Per-client seq must increase: a replayed or reordered command is refused (it is never applied twice).
+ * Returns 0, or -EINVAL with the reason written. */
+static int check_seq(struct svc *s, const char *client_id, uint32_t seq, int64_t wall, char *reason,
+                     size_t len)
+{
+    struct client_seq *slot = NULL, *oldest = &s->clients[0];
+    for (size_t i = 0; i < MAX_CLIENTS; i++) {
+        struct client_seq *c = &s->clients[i];
+        if (c->id[0] != '\0' && wall - c->last_ns > CLIENT_FORGET_NS)
+            c->id[0] = '\0';
+        if (c->id[0] != '\0' && strcmp(c->id, client_id) == 0) {
+            slot = c;
+            break;
+        }
+        if (c->id[0] == '\0' || c->last_ns < oldest->last_ns)
+            oldest = c;
+    }
+    if (slot != NULL && seq <= slot->last_seq) {
+        snprintf(reason, len,
+                 "seq: %u not above %u, the last seq of client_id '%.40s' (replayed or out of order)", seq,
+                 slot->last_seq, client_id);
+        return -EINVAL;
+    }
+    if (slot == NULL) {
+        slot = oldest; /* new client, or the least recently heard one is forgotten */
+        snprintf(slot->id, sizeof(slot->id), "%s", client_id);
+    }
+    slot->last_seq = seq;
+    slot->last_ns = wall;
+    return 0;
+}
+
+static void take_commands(struct svc *s)
+{
+    char reason[161];
+    int64_t wall = now_ns();
+    ecav_Command samples[TAKE_BATCH];
+    void *ptrs[TAKE_BATCH];
+    dds_sample_info_t info[TAKE_BATCH];
+    for (;;) {
+        for (size_t i = 0; i < TAKE_BATCH; i++)
+            ptrs[i] = &samples[i];
+        dds_return_t n = dds_take(s->rd_cmd, ptrs, info, TAKE_BATCH, TAKE_BATCH);
+        if (n <= 0)
+            return;
+        for (dds_return_t i = 0; i < n; i++) {
+            if (!info[i].valid_data)
+                continue;
+            const ecav_Command *c = &samples[i];
+            struct valve *v = find_valve(s, c->valve_id);
+            if (v == NULL)
+                continue; /* another service's valve */
+            if (c->client_id[0] == '\0') {
+                write_ack(s, c->valve_id, c->client_id, c->seq, -EINVAL,
+                          "client_id: empty (1..64 characters identifying the sender)");
+                continue;
+            }
+            if (check_seq(s, c->client_id, c->seq, wall, reason, sizeof(reason)) < 0) {
+                write_ack(s, c->valve_id, c->client_id, c->seq, -EINVAL, reason);
+                continue;
+            }
+            struct cmd_msg m;
+            memset(&m, 0, sizeof(m));
+            m.cmd.kind = (enum ctl_cmd_kind)c->kind;
+            m.cmd.position_mm = c->position_mm;
+            m.cmd.valid_for_ms = c->valid_for_ms;
+            m.cmd.seq = c->seq;
+            snprintf(m.client_id, sizeof(m.client_id), "%s", c->client_id);
+            if (spsc_push(v->cmd_q, &m) < 0)
+                write_ack(s, c->valve_id, c->client_id, c->seq, -EBUSY,
+                          "command queue full: the control loop is not keeping up; retry");
+        }
+        if (n < TAKE_BATCH)
+            return;
+    }
+}
+
+static void publish_batch(struct svc *s, struct valve *v)
+{
+    if (v->nbatch == 0)
+        return;
+    ecav_Telemetry msg;
+    memset(&msg, 0, sizeof(msg));
+    memcpy(msg.valve_id, v->id, sizeof(msg.valve_id));
+    msg.batch_seq = v->batch_seq++;
+    msg.clock = v->info.sim_time ? ecav_CLOCK_SIMULATED_NS : ecav_CLOCK_MONOTONIC_NS;
+    msg.dropped_total = atomic_load_explicit(&v->tel_dropped, memory_order_relaxed);
+    msg.samples._maximum = v->nbatch;
+    msg.samples._length = v->nbatch;
+    msg.samples._buffer = v->batch;
+    msg.samples._release = false;
+    dds_return_t rc = dds_write(s->wr_tel, &msg);
+    if (rc < 0) {
+        /* Counted as dropped, never hidden. */
+        atomic_fetch_add_explicit(&v->tel_dropped, v->nbatch, memory_order_relaxed);
+    } else {
+        v->tel_published += v->nbatch;
+    }
+    v->nbatch = 0;
+}
+
+static void drain_telemetry(struct svc *s, struct valve *v, int64_t wall)
+{
+    const uint32_t batch = s->cfg.telemetry_batch;
+    ecav_TelemetrySample ts;
+    while (spsc_pop(v->tel_q, &ts) == 0) {
+        if (v->nbatch == 0)
+            v->batch_first_wall_ns = wall;
+        v->batch[v->nbatch++] = ts;
+        v->status.position_mm = ts.position_mm;
+        if (v->nbatch >= batch)
+            publish_batch(s, v);
+    }
+    if (v->nbatch > 0 && wall - v->batch_first_wall_ns >= FLUSH_AGE_NS)
+        publish_batch(s, v);
+}
+
+static double percentile_us(const uint64_t *bins, uint64_t total, double q)
+{
+    if (total == 0)
+        return 0.0;
+    uint64_t target = (uint64_t)ceil(q * (double)total), acc = 0;
+    for (size_t i = 0; i < LAT_BINS; i++) {
+        acc += bins[i];
+        if (acc >= target)
+            return (double)i + 0.5;
+    }
+    return (double)LAT_BINS;
+}
+
+static void publish_status(struct svc *s, struct valve *v, int64_t wall)
+{
+    uint64_t *bins = s->lat_snapshot;
+    uint64_t total = 0;
+    for (size_t i = 0; i < LAT_BINS; i++) {
+        bins[i] = atomic_load_explicit(&s->lat_bins[i], memory_order_relaxed);
+        total += bins[i];
+    }
+    ecav_Status *st = &v->status;
+    st->status_seq++;
+    st->t_ns = (uint64_t)wall;
+    st->loop_rate_hz = s->cfg.rate_hz;
+    st->wake_latency_p50_us = percentile_us(bins, total, 0.50);
+    st->wake_latency_p99_us = percentile_us(bins, total, 0.99);
+    st->wake_latency_p999_us = percentile_us(bins, total, 0.999);
+    st->wake_latency_max_us = (double)atomic_load_explicit(&s->lat_max_ns, memory_order_relaxed) / 1000.0;
+    st->loop_count = atomic_load_explicit(&s->loop_count, memory_order_relaxed);
+    st->overruns = atomic_load_explicit(&s->overruns, memory_order_relaxed);
+    st->telemetry_published = v->tel_published;
+    st->telemetry_dropped = atomic_load_explicit(&v->tel_dropped, memory_order_relaxed);
+    dds_return_t rc = dds_write(s->wr_status, st);
+    if (rc < 0)
+        fprintf(stderr, "ecavd: writing status of %s: %s\n", v->id, dds_strretcode(rc));
+    v->status_dirty = false;
+    v->status_next_ns = wall + (int64_t)s->cfg.status_heartbeat_ms * 1000000;
+}
+
+static void drain_events(struct svc *s, struct valve *v)
+{
+    struct event_msg ev;
+    while (spsc_pop(v->ev_q, &ev) == 0) {
+        if (ev.type == EV_ACK) {
+            write_ack(s, v->id, ev.client_id, ev.seq, ev.code, ev.reason);
+            continue;
+        }
+        ecav_Status *st = &v->status;
+        st->state = (ecav_ValveState)ev.state;
+        st->mode = (ecav_ControlMode)ev.mode;
+        st->faults = ev.faults;
+        st->last_seq = ev.seq;
+        st->setpoint_mm = ev.setpoint_mm;
+        snprintf(st->last_client_id, sizeof(st->last_client_id), "%s", ev.client_id);
+        snprintf(st->fault_reason, sizeof(st->fault_reason), "%s", ev.reason);
+        v->status_dirty = true;
+    }
+}
+
+static void dds_service_round(struct svc *s)
+{
+    int64_t wall = now_ns();
+    for (size_t i = 0; i < s->nvalves; i++) {
+        struct valve *v = &s->valves[i];
+        /* Status first: it reflects events that precede the samples drained below. */
+        drain_events(s, v);
+        drain_telemetry(s, v, wall);
+        if (v->status_dirty || wall >= v->status_next_ns)
+            publish_status(s, v, wall);
+    }
+}
+
+/* systemd watchdog: ping only while the control loop is making progress, so a stalled loop (not just a
+ * stalled DDS thread) gets the service restarted. No-op outside systemd. */
+static void watchdog_round(struct svc *s)
+{
+    if (s->watchdog_period_ns <= 0)
+        return;
+    int64_t wall = now_ns();
+    if (wall < s->watchdog_next_ns)
+        return;
+    uint64_t n = atomic_load_explicit(&s->loop_count, memory_order_relaxed);
+    if (n != s->watchdog_loop_count)
+        sd_notify(0, "WATCHDOG=1");
+    s->watchdog_loop_count = n;
+    s->watchdog_next_ns = wall + s->watchdog_period_ns;
+}
+
+static void *dds_main(void *arg)
+{
+    struct svc *s = arg;
+    uint64_t wd_usec = 0;
+    if (sd_watchdog_enabled(0, &wd_usec) > 0)
+        s->watchdog_period_ns = (int64_t)wd_usec * 1000 / 2;
+    for (size_t i = 0; i < s->nvalves; i++)
+        publish_status(s, &s->valves[i], now_ns());
+    sd_notify(0, "READY=1");
+    while (!atomic_load_explicit(&s->loop_done, memory_order_acquire)) {
+        (void)dds_waitset_wait(s->waitset, NULL, 0, DDS_POLL_NS);
+        take_commands(s);
+        dds_service_round(s);
+        watchdog_round(s);
+    }
+    sd_notify(0, "STOPPING=1");
+    /* The loop has stopped: publish what is left, the final status, and let readers acknowledge it. */
+    dds_service_round(s);
+    for (size_t i = 0; i < s->nvalves; i++) {
+        publish_batch(s, &s->valves[i]);
+        publish_status(s, &s->valves[i], now_ns());
+    }
+    dds_wait_for_acks(s->wr_tel, DDS_SECS(1));
+    dds_wait_for_acks(s->wr_status, DDS_SECS(1));
+    dds_wait_for_acks(s->wr_ack, DDS_SECS(1));
+    return NULL;
+}
+
+/* ---------------------------------------------------------------- lifecycle */
+
+static void init_status(struct valve *v, const struct ctl_config *cc)
+{
+    ecav_Status *st = &v->status;
+    memcpy(st->valve_id, v->id, sizeof(st->valve_id));
+    st->state = ecav_VALVE_DISARMED;
+    st->mode = ecav_MODE_SAFE;
+    st->simulated = v->info.simulated != 0;
+    snprintf(st->valve_type, sizeof(st->valve_type), "%s", ecav_valve_type_name(v->info.valve_type));
+    snprintf(st->backend, sizeof(st->backend), "%s", v->ops->name);
+    st->setpoint_mm = NAN;
+    st->position_mm = NAN;
+    st->stroke_min_mm = cc->limits.stroke_min_mm;
+    st->stroke_max_mm = cc->limits.stroke_max_mm;
+}
+
+static int create_valve(struct svc *s, size_t index, char *err, size_t errlen)
+{
+    const struct ecav_config *cfg = &s->cfg;
+    struct valve *v = &s->valves[index];
+    char backend[16];
+    size_t nkv = 0;
+    struct ecav_kv *kv = calloc(2 * ECAV_CONFIG_MAX_KV, sizeof(*kv));
+    if (kv == NULL) {
+        snprintf(err, errlen, "out of memory");
+        return -ENOMEM;
+    }
+    struct ecav_kv *bkv = kv + ECAV_CONFIG_MAX_KV;
+    int rc = ecav_config_valve(cfg, index, v->id, sizeof(v->id), backend, sizeof(backend), kv,
+                               ECAV_CONFIG_MAX_KV, &nkv);
+    if (rc < 0) {
+        snprintf(err, errlen, "valve %zu: too many config lines", index);
+        goto out;
+    }
+    v->ops = ecav_backend_find(backend);
+    if (v->ops == NULL) {
+        snprintf(err, errlen, "valve %s: backend '%s' is not built in (allowed: sim, hw)", v->id, backend);
+        rc = -EINVAL;
+        goto out;
+    }
+    size_t nbkv = ecav_config_backend_kv(kv, nkv, backend, bkv, ECAV_CONFIG_MAX_KV);
+    struct ecav_backend_params bp = {
+        .valve_id = v->id,
+        .config_path = cfg->path[0] ? cfg->path : "<defaults>",
+        .kv = bkv,
+        .nkv = nbkv,
+        .period_ns = s->period_ns,
+    };
+    rc = v->ops->create(&bp, &v->be, err, errlen);
+    if (rc < 0)
+        goto out;
+    v->ops->info(v->be, &v->info);
+
+    /* Controller defaults for the valve type, narrowed to the stroke the backend reports (the valve as
+     * built), then the config file's [drive]/[limits]/[gains] on top. */
+    struct ctl_config cc;
+    ctl_config_default(v->info.valve_type, &cc);
+    if (v->info.stroke_max_mm > v->info.stroke_min_mm) {
+        double margin = fmax(0.5, 0.125 * (v->info.stroke_max_mm - v->info.stroke_min_mm));
+        cc.limits.stroke_min_mm = v->info.stroke_min_mm;
+        cc.limits.stroke_max_mm = v->info.stroke_max_mm;
+        cc.limits.position_sensor_min_mm = v->info.stroke_min_mm - margin;
+        cc.limits.position_sensor_max_mm = v->info.stroke_max_mm + margin;
+    }
+    rc = ecav_config_apply_ctl(cfg, kv, nkv, &cc, err, errlen);
+    if (rc < 0)
+        goto out;
+    rc = ctl_create(&cc, &v->ctl);
+    if (rc < 0) {
+        snprintf(err, errlen, "valve %s: controller: %s", v->id, strerror(-rc));
+        goto out;
+    }
+    if ((rc = spsc_create(sizeof(struct cmd_msg), CMD_QUEUE, &v->cmd_q)) < 0 ||
+        (rc = spsc_create(sizeof(struct event_msg), EVENT_QUEUE, &v->ev_q)) < 0 ||
+        (rc = spsc_create(sizeof(ecav_TelemetrySample), cfg->telemetry_queue, &v->tel_q)) < 0) {
+        snprintf(err, errlen, "queues: %s", strerror(-rc));
+        goto out;
+    }
+    init_status(v, &cc);
+out:
+    free(kv);
+    return rc;
+}
+
+static int create_dds(struct svc *s, char *err, size_t errlen)
+{
+    dds_domainid_t dom = s->cfg.domain < 0 ? DDS_DOMAIN_DEFAULT : (dds_domainid_t)s->cfg.domain;
+    s->participant = dds_create_participant(dom, NULL, NULL);
+    if (s->participant < 0) {
+        snprintf(err, errlen, "DDS participant on domain %d: %s (check CYCLONEDDS_URI)", (int)s->cfg.domain,
+                 dds_strretcode(s->participant));
+        return -EIO;
+    }
+    for (int i = 0; i < ECAV_T_COUNT; i++) {
+        s->t[i] = ecav_topic_create(s->participant, (enum ecav_topic_id)i);
+        if (s->t[i] < 0) {
+            snprintf(err, errlen, "DDS topic %s: %s", ecav_topic_name((enum ecav_topic_id)i),
+                     dds_strretcode(s->t[i]));
+            return -EIO;
+        }
+    }
+    dds_qos_t *q;
+    q = ecav_qos(ECAV_T_COMMAND);
+    s->rd_cmd = dds_create_reader(s->participant, s->t[ECAV_T_COMMAND], q, NULL);
+    dds_delete_qos(q);
+    q = ecav_qos(ECAV_T_COMMAND_ACK);
+    s->wr_ack = dds_create_writer(s->participant, s->t[ECAV_T_COMMAND_ACK], q, NULL);
+    dds_delete_qos(q);
+    q = ecav_qos(ECAV_T_STATUS);
+    s->wr_status = dds_create_writer(s->participant, s->t[ECAV_T_STATUS], q, NULL);
+    dds_delete_qos(q);
+    q = ecav_qos(ECAV_T_TELEMETRY);
+    s->wr_tel = dds_create_writer(s->participant, s->t[ECAV_T_TELEMETRY], q, NULL);
+    dds_delete_qos(q);
+    if (s->rd_cmd < 0 || s->wr_ack < 0 || s->wr_status < 0 || s->wr_tel < 0) {
+        snprintf(err, errlen, "DDS readers/writers: %s",
+                 dds_strretcode(s->rd_cmd < 0   ? s->rd_cmd
+                                : s->wr_ack < 0 ? s->wr_ack
+                                                : s->wr_status));
+        return -EIO;
+    }
+    s->waitset = dds_create_waitset(s->participant);
+    s->rc_cmd = dds_create_readcondition(s->rd_cmd, DDS_ANY_STATE);
+    if (s->waitset < 0 || s->rc_cmd < 0 || dds_waitset_attach(s->waitset, s->rc_cmd, 0) < 0) {
+        snprintf(err, errlen, "DDS waitset: cannot create");
+        return -EIO;
+    }
+    return 0;
+}
+
+int svc_create(const struct ecav_config *cfg, struct svc **ret, char *err, size_t errlen)
+{
+    struct svc *s = calloc(1, sizeof(*s));
+    if (s == NULL) {
+        snprintf(err, errlen, "out of memory");
+        return -ENOMEM;
+    }
+    s->cfg = *cfg;
+    s->period_ns = (int64_t)llround(1e9 / cfg->rate_hz);
+    s->nvalves = ecav_config_nvalves(cfg);
+    int rc = 0;
+    for (size_t i = 0; i < s->nvalves; i++) {
+        rc = create_valve(s, i, err, errlen);
+        if (rc < 0) {
+            s->nvalves = i + 1; /* destroy what was built, this one included */
+            goto err_destroy;
+        }
+        /* All valves of one loop run on the same clock: free-running only if every backend is. */
+        if (i == 0)
+            s->free_running = s->valves[i].info.sim_time != 0;
+        else if (s->free_running != (s->valves[i].info.sim_time != 0)) {
+            snprintf(err, errlen, "valve %s: cannot mix free-running simulated valves with real-time ones",
+                     s->valves[i].id);
+            rc = -EINVAL;
+            s->nvalves = i + 1;
+            goto err_destroy;
+        }
+    }
+    rc = create_dds(s, err, errlen);
+    if (rc < 0)
+        goto err_destroy;
+    *ret = s;
+    return 0;
+
+err_destroy:
+    svc_destroy(s);
+    return rc;
+}
+
+int svc_start(struct svc *s, char *err, size_t errlen)
+{
+    int rc;
+    if (s->cfg.mlockall && mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+        rc = -errno;
+        snprintf(err, errlen, "[loop] mlockall: %s (needs root or CAP_IPC_LOCK / LimitMEMLOCK)",
+                 strerror(-rc));
+        return rc;
+    }
+    pthread_attr_t attr;
+    pthread_attr_init(&attr);
+    if (s->cfg.sched_fifo) {
+        struct sched_param sp = {.sched_priority = s->cfg.priority};
+        pthread_attr_setinheritsched(&attr, PTHREAD_EXPLICIT_SCHED);
+        pthread_attr_setschedpolicy(&attr, SCHED_FIFO);
+        pthread_attr_setschedparam(&attr, &sp);
+    }
+    if (s->cfg.cpu >= 0) {
+        cpu_set_t set;
+        CPU_ZERO(&set);
+        CPU_SET(s->cfg.cpu, &set);
+        pthread_attr_setaffinity_np(&attr, sizeof(set), &set);
+    }
+    rc = pthread_create(&s->loop_thread, &attr, loop_main, s);
+    pthread_attr_destroy(&attr);
+    if (rc != 0) {
+        snprintf(err, errlen, "[loop] cannot start the control-loop thread%s: %s",
+                 s->cfg.sched_fifo ? " with SCHED_FIFO (needs root or CAP_SYS_NICE / LimitRTPRIO)" : "",
+                 strerror(rc));
+        return -rc;
+    }
+    s->loop_started = true;
+    pthread_setname_np(s->loop_thread, "ecavd-loop");
+    rc = pthread_create(&s->dds_thread, NULL, dds_main, s);
+    if (rc != 0) {
+        snprintf(err, errlen, "cannot start the DDS thread: %s", strerror(rc));
+        svc_stop(s);
+        pthread_join(s->loop_thread, NULL);
+        s->loop_started = false;
+        return -rc;
+    }
+    s->dds_started = true;
+    pthread_setname_np(s->dds_thread, "ecavd-dds");
+    return 0;
+}
+
+void svc_stop(struct svc *s)
+{
+    atomic_store_explicit(&s->stop_req, 1, memory_order_release);
+}
+
+int svc_join(struct svc *s)
+{
+    if (s->loop_started) {
+        pthread_join(s->loop_thread, NULL);
+        s->loop_started = false;
+    }
+    if (s->dds_started) {
+        pthread_join(s->dds_thread, NULL);
+        s->dds_started = false;
+    }
+    return 0;
+}
+
+void svc_destroy(struct svc *s)
+{
+    if (s == NULL)
+        return;
+    if (s->loop_started || s->dds_started) {
+        svc_stop(s);
+        svc_join(s);
+    }
+    for (size_t i = 0; i < s->nvalves; i++) {
+        struct valve *v = &s->valves[i];
+        if (v->ops != NULL && v->be != NULL)
+            v->ops->destroy(v->be); /* drives safe first */
+        ctl_destroy(v->ctl);
+        spsc_destroy(v->cmd_q);
+        spsc_destroy(v->ev_q);
+        spsc_destroy(v->tel_q);
+    }
+    if (s->participant > 0)
+        dds_delete(s->participant);
+    free(s);
+}

@@ -1,0 +1,22 @@
+# ecav_sim: the CVODE model of the ECAV and the simulated backend ("sim"); ecav-sim: the offline tool.
+add_library(ecav_sim STATIC
+  sim_params.c
+  sim_model.c
+  sim.c
+  sim_metrics.c
+  backend_sim.c
+)
+ecav_target_defaults(ecav_sim)
+target_include_directories(ecav_sim PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(ecav_sim
+  PUBLIC ecav_core
+  PRIVATE SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared
+          SUNDIALS::sunlinsoldense_shared PkgConfig::INIH m)
+set_target_properties(ecav_sim PROPERTIES POSITION_INDEPENDENT_CODE ON)
+add_library(ecav::sim ALIAS ecav_sim)
+
+add_executable(ecav-sim ecav_sim_main.c)
+ecav_target_defaults(ecav-sim)
+target_link_libraries(ecav-sim PRIVATE ecav_sim m)
+install(TARGETS ecav-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY params/ DESTINATION ${CMAKE_INSTALL_DATADIR}/ecav/sim/params FILES_MATCHING PATTERN "*.ini")

@@ -1,0 +1,485 @@
+/* The simulated backend ("sim"): the ecav_backend_ops table over the CVODE model.
+ *
+ * Config (sections "sim" and "sim.<section>"):
+ *   [sim]
+ *   valve = poppet | spool | actuator       valve kind (default poppet)
+ *   params = PATH                           parameter file (default: built-in values for the valve)
+ *   free_running = true | false             run without sleeping, stamp simulated time (info.sim_time)
+ *   supply_flow_lpm = 33                    bench pump flow, 0..100 L/min
+ *   relief_bar = 34.5                       relief setting, 1..250 bar
+ *   load_opening = 1                        load needle valve, 0..1
+ *   set = section.key=value                 parameter override, repeatable
+ *   position_noise_um = 0.5                 laser reading noise, standard deviation (0..100 um)
+ *   position_lsb_um = 0.47                  reading quantisation: the LK-G82's +-15 mm on a 16-bit +-10 V
+ *                                           converter is 0.47 um per code (0 = none)
+ *   seed = N                                noise generator seed (default: from the valve id), 0..2^32-1
+ *   [sim.<section>]
+ *   key = value                             the same as set = <section>.key=value
+ * Overrides apply after the parameter file, in config order.
+ *
+ * The position reading carries the noise and quantisation a real laser and converter have: a reading that
+ * stays bit-identical while the valve is driven is then a stuck sensor, as on the rig (the controller's
+ * check). The noise is a deterministic sequence (xorshift64*, Box-Muller), so runs replay exactly.
+ *
+ * Sensor anomalies (inject) change the readings only; coil faults change the model's circuit, so the
+ * current and the motion show them. The controller detects both from the readings.
+ */
+#include <errno.h>
+#include <stdbool.h>
+#include <stdint.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+
+#include "ecav/backend.h"
+#include "ecav/config.h"
+#include "ecav/sim.h"
+
+struct sim_backend {
+    struct sim *sim;
+    struct sim_input in;
+    struct ecav_backend_info info;
+    int failed;
+    /* injected sensor anomalies */
+    int stuck;
+    double stuck_mm;
+    int out_of_range;
+    double out_of_range_mm;
+    int spike;
+    double spike_bar;
+    /* position sensor model */
+    double noise_mm, lsb_mm;
+    uint64_t rng;
+};
+
+static void set_err(char *err, size_t errlen, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+
+static void set_err(char *err, size_t errlen, const char *fmt, ...)
+{
+    va_list ap;
+
+    if (!err || errlen == 0)
+        return;
+    va_start(ap, fmt);
+    vsnprintf(err, errlen, fmt, ap);
+    va_end(ap);
+}
+
+/* A finite number in [lo, hi] (the core's strict parser: the whole string, no NaN/inf). */
+static int parse_range(const char *s, double lo, double hi, double *ret)
+{
+    double d;
+    if (ecav_parse_double(s, &d) < 0 || d < lo || d > hi)
+        return -EINVAL;
+    *ret = d;
+    return 0;
+}
+
+struct sim_config {
+    enum sim_valve valve;
+    const char *params_path;
+    bool free_running;
+    double noise_um, lsb_um, seed;
+    int have_seed;
+    int have_flow, have_relief, have_load;
+    double flow_lpm, relief_bar, load_opening;
+};
+
+/* Pass 1: the [sim] keys that select the parameter set and the bench. */
+static int parse_main(const struct ecav_backend_params *p, const char *cfg, struct sim_config *c, char *err,
+                      size_t errlen)
+{
+    for (size_t i = 0; i < p->nkv; i++) {
+        const struct ecav_kv *kv = &p->kv[i];
+
+        if (strcmp(kv->section, "sim") != 0)
+            continue;
+        if (!strcmp(kv->key, "valve")) {
+            if (sim_valve_parse(kv->value, &c->valve) < 0)
+                goto bad;
+        } else if (!strcmp(kv->key, "params")) {
+            if (!kv->value[0])
+                goto bad;
+            c->params_path = kv->value;
+        } else if (!strcmp(kv->key, "free_running")) {
+            if (ecav_parse_bool(kv->value, &c->free_running) < 0)
+                goto bad;
+        } else if (!strcmp(kv->key, "position_noise_um")) {
+            if (parse_range(kv->value, 0.0, 100.0, &c->noise_um) < 0)
+                goto bad;
+        } else if (!strcmp(kv->key, "position_lsb_um")) {
+            if (parse_range(kv->value, 0.0, 100.0, &c->lsb_um) < 0)
+                goto bad;
+        } else if (!strcmp(kv->key, "seed")) {
+            if (parse_range(kv->value, 0.0, 4294967295.0, &c->seed) < 0 || c->seed != floor(c->seed))
+                goto bad;
+            c->have_seed = 1;
+        } else if (!strcmp(kv->key, "supply_flow_lpm")) {
+            if (parse_range(kv->value, 0.0, 100.0, &c->flow_lpm) < 0)
+                goto bad;
+            c->have_flow = 1;
+        } else if (!strcmp(kv->key, "relief_bar")) {
+            if (parse_range(kv->value, 1.0, 250.0, &c->relief_bar) < 0)
+                goto bad;
+            c->have_relief = 1;
+        } else if (!strcmp(kv->key, "load_opening")) {
+            if (parse_range(kv->value, 0.0, 1.0, &c->load_opening) < 0)
+                goto bad;
+            c->have_load = 1;
+        } else if (!strcmp(kv->key, "set")) {
+            continue; /* pass 2 */
+        } else {
+            set_err(err, errlen,
+                    "%s:%d: [sim] %s: unknown key (allowed valve, params, free_running, supply_flow_lpm, "
+                    "relief_bar, load_opening, set, position_noise_um, position_lsb_um, seed)",
+                    cfg, kv->line, kv->key);
+            return -EINVAL;
+        }
+        continue;
+    bad:
+        if (!strcmp(kv->key, "valve"))
+            set_err(err, errlen, "%s:%d: [sim] valve: \"%s\": allowed poppet, spool, actuator", cfg, kv->line,
+                    kv->value);
+        else if (!strcmp(kv->key, "params"))
+            set_err(err, errlen, "%s:%d: [sim] params: allowed a parameter file path", cfg, kv->line);
+        else if (!strcmp(kv->key, "free_running"))
+            set_err(err, errlen, "%s:%d: [sim] free_running: \"%s\": allowed true, false", cfg, kv->line,
+                    kv->value);
+        else if (!strcmp(kv->key, "supply_flow_lpm"))
+            set_err(err, errlen, "%s:%d: [sim] supply_flow_lpm: \"%s\": allowed 0 .. 100 L/min", cfg,
+                    kv->line, kv->value);
+        else if (!strcmp(kv->key, "position_noise_um") || !strcmp(kv->key, "position_lsb_um"))
+            set_err(err, errlen, "%s:%d: [sim] %s: \"%s\": allowed 0 .. 100 um", cfg, kv->line, kv->key,
+                    kv->value);
+        else if (!strcmp(kv->key, "seed"))
+            set_err(err, errlen, "%s:%d: [sim] seed: \"%s\": allowed an integer 0 .. 4294967295", cfg,
+                    kv->line, kv->value);
+        else if (!strcmp(kv->key, "relief_bar"))
+            set_err(err, errlen, "%s:%d: [sim] relief_bar: \"%s\": allowed 1 .. 250 bar", cfg, kv->line,
+                    kv->value);
+        else
+            set_err(err, errlen, "%s:%d: [sim] load_opening: \"%s\": allowed 0 .. 1", cfg, kv->line,
+                    kv->value);
+        return -EINVAL;
+    }
+    return 0;
+}
+
+/* Pass 2: parameter overrides, "set = section.key=value" and [sim.section] key = value. */
+static int apply_overrides(const struct ecav_backend_params *p, const char *cfg, struct sim_params *sp,
+                           char *err, size_t errlen)
+{
+    char name[160], msg[256];
+
+    for (size_t i = 0; i < p->nkv; i++) {
+        const struct ecav_kv *kv = &p->kv[i];
+        const char *value;
+        const char *label;
+        int rc;
+
+        if (!strcmp(kv->section, "sim") && !strcmp(kv->key, "set")) {
+            const char *eq = strchr(kv->value, '=');
+            size_t n = eq ? (size_t)(eq - kv->value) : 0;
+
+            if (!eq || n == 0 || n >= sizeof(name)) {
+                set_err(err, errlen, "%s:%d: [sim] set: \"%s\": allowed section.key=value", cfg, kv->line,
+                        kv->value);
+                return -EINVAL;
+            }
+            memcpy(name, kv->value, n);
+            while (n > 0 && (name[n - 1] == ' ' || name[n - 1] == '\t'))
+                n--;
+            name[n] = '\0';
+            value = eq + 1;
+            while (*value == ' ' || *value == '\t')
+                value++;
+            label = "set";
+        } else if (!strncmp(kv->section, "sim.", 4)) {
+            snprintf(name, sizeof(name), "%s.%s", kv->section + 4, kv->key);
+            value = kv->value;
+            label = kv->key;
+        } else {
+            continue;
+        }
+        rc = sim_params_set(sp, name, value, msg, sizeof(msg));
+        if (rc < 0) {
+            if (!strcmp(label, "set"))
+                set_err(err, errlen, "%s:%d: [sim] set: %s", cfg, kv->line, msg);
+            else
+                set_err(err, errlen, "%s:%d: [%s] %s: %s", cfg, kv->line, kv->section, kv->key, msg);
+            return -EINVAL;
+        }
+    }
+    return 0;
+}
+
+static int be_create(const struct ecav_backend_params *p, void **ret_impl, char *err, size_t errlen)
+{
+    const char *cfg = p && p->config_path ? p->config_path : "(config)";
+    struct sim_config c = {.valve = SIM_POPPET, .noise_um = 0.5, .lsb_um = 0.47};
+    struct sim_params *sp = NULL;
+    struct sim_backend *b;
+    char msg[256];
+    int rc;
+
+    if (!p || !ret_impl || (p->nkv && !p->kv))
+        return -EINVAL;
+    rc = parse_main(p, cfg, &c, err, errlen);
+    if (rc < 0)
+        return rc;
+    if (c.params_path) {
+        rc = sim_params_load(c.params_path, c.valve, &sp, msg, sizeof(msg));
+        if (rc < 0) {
+            set_err(err, errlen, "%s: [sim] params: %s", cfg, msg);
+            return rc;
+        }
+        if (sim_params_valve(sp) != c.valve) {
+            /* the file's [model] valve wins only when [sim] valve is not given; a conflict is an error */
+            int given = 0;
+            for (size_t i = 0; i < p->nkv; i++)
+                given |= !strcmp(p->kv[i].section, "sim") && !strcmp(p->kv[i].key, "valve");
+            if (given) {
+                set_err(err, errlen, "%s: [sim] params: %s is for valve %s, [sim] valve says %s", cfg,
+                        c.params_path, sim_valve_name(sim_params_valve(sp)), sim_valve_name(c.valve));
+                sim_params_destroy(sp);
+                return -EINVAL;
+            }
+        }
+    } else {
+        rc = sim_params_create(c.valve, &sp);
+        if (rc < 0)
+            return rc;
+    }
+    rc = apply_overrides(p, cfg, sp, err, errlen);
+    if (rc < 0)
+        goto err_params;
+
+    b = calloc(1, sizeof(*b));
+    if (!b) {
+        rc = -ENOMEM;
+        goto err_params;
+    }
+    rc = sim_create(sp, &b->sim);
+    if (rc < 0) {
+        set_err(err, errlen, "%s: [sim]: cannot create the model (%s)", cfg, strerror(-rc));
+        goto err_free;
+    }
+    sim_default_input(sp, &b->in);
+    if (c.have_flow)
+        b->in.pump_lpm = c.flow_lpm;
+    if (c.have_relief)
+        b->in.relief_bar = c.relief_bar;
+    if (c.have_load)
+        b->in.load_opening = c.load_opening;
+    b->info.valve_type = sim_params_valve(sp) == SIM_SPOOL ? ECAV_VALVE_SPOOL : ECAV_VALVE_POPPET;
+    b->info.simulated = 1;
+    b->info.sim_time = c.free_running ? 1 : 0;
+    b->noise_mm = c.noise_um * 1e-3;
+    b->lsb_mm = c.lsb_um * 1e-3;
+    /* Seed: given, or FNV-1a of the valve id, so each valve has its own sequence and runs replay. */
+    uint64_t seed = 1469598103934665603ull;
+    if (c.have_seed)
+        seed ^= (uint64_t)c.seed * 1099511628211ull;
+    else
+        for (const char *q = p->valve_id ? p->valve_id : ""; *q; q++)
+            seed = (seed ^ (unsigned char)*q) * 1099511628211ull;
+    b->rng = seed ? seed : 1;
+    sim_params_stroke_mm(sp, &b->info.stroke_min_mm, &b->info.stroke_max_mm);
+    sim_params_destroy(sp);
+    *ret_impl = b;
+    return 0;
+
+err_free:
+    free(b);
+err_params:
+    sim_params_destroy(sp);
+    return rc;
+}
+
+static int be_safe(void *impl)
+{
+    struct sim_backend *b = impl;
+
+    if (!b)
+        return -EINVAL;
+    for (int k = 0; k < SIM_NCOILS; k++) {
+        b->in.coil_polarity[k] = 0;
+        b->in.coil_duty[k] = 0.0;
+    }
+    return 0;
+}
+
+static void be_destroy(void *impl)
+{
+    struct sim_backend *b = impl;
+
+    if (!b)
+        return;
+    be_safe(b);
+    sim_destroy(b->sim);
+    free(b);
+}
+
+static void be_info(void *impl, struct ecav_backend_info *ret)
+{
+    const struct sim_backend *b = impl;
+
+    *ret = b->info;
+}
+
+/* xorshift64*: uniform in (0, 1). */
+static double uniform(uint64_t *st)
+{
+    uint64_t x = *st;
+    x ^= x >> 12;
+    x ^= x << 25;
+    x ^= x >> 27;
+    *st = x;
+    return ((double)((x * 2685821657736338717ull) >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+}
+
+/* The laser's reading of the true position: Gaussian noise, then the converter's quantisation. */
+static double sense_position(struct sim_backend *b, double x_mm)
+{
+    double u1 = uniform(&b->rng), u2 = uniform(&b->rng);
+    double r = x_mm + b->noise_mm * sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+    return b->lsb_mm > 0.0 ? b->lsb_mm * nearbyint(r / b->lsb_mm) : r;
+}
+
+static int be_read(void *impl, struct ecav_sensors *ret)
+{
+    struct sim_backend *b = impl;
+    struct sim_outputs o;
+
+    if (!b || !ret)
+        return -EINVAL;
+    if (b->failed)
+        return -EIO;
+    sim_get_outputs(b->sim, &o);
+    memset(ret, 0, sizeof(*ret));
+    ret->position_mm = sense_position(b, o.position_mm);
+    if (b->stuck)
+        ret->position_mm = b->stuck_mm;
+    if (b->out_of_range)
+        ret->position_mm = b->out_of_range_mm;
+    ret->coil_a[ECAV_COIL_OPEN] = o.coil_a[SIM_COIL_OPEN];
+    ret->coil_a[ECAV_COIL_CLOSE] = o.coil_a[SIM_COIL_CLOSE];
+    ret->p_supply_bar = b->spike ? b->spike_bar : o.p_supply_bar;
+    ret->p_a_bar = o.p_a_bar;
+    ret->p_b_bar = o.p_b_bar;
+    ret->flow_lpm = o.flow_lpm;
+    ret->disk_rpm = o.disk_rpm;
+    ret->temperature_c = 43.0; /* oil held at 42-44 C on the bench (6.1) */
+    ret->faults = 0;
+    return 0;
+}
+
+static int be_write(void *impl, const struct ecav_drive *drive)
+{
+    struct sim_backend *b = impl;
+
+    if (!b || !drive)
+        return -EINVAL;
+    for (int k = 0; k < ECAV_NCOILS; k++) {
+        const struct ecav_coil_drive *c = &drive->coil[k];
+        if (c->polarity < -1 || c->polarity > 1 || !isfinite(c->duty) || c->duty < 0.0 || c->duty > 1.0)
+            return -EINVAL;
+    }
+    if (!isfinite(drive->supply_v) || drive->supply_v < 0.0 || drive->supply_v > 100.0 ||
+        !isfinite(drive->disk_rpm) || drive->disk_rpm < 0.0 || drive->disk_rpm > 1500.0)
+        return -EINVAL;
+    b->in.coil_polarity[SIM_COIL_OPEN] = drive->coil[ECAV_COIL_OPEN].polarity;
+    b->in.coil_duty[SIM_COIL_OPEN] = drive->coil[ECAV_COIL_OPEN].duty;
+    b->in.coil_polarity[SIM_COIL_CLOSE] = drive->coil[ECAV_COIL_CLOSE].polarity;
+    b->in.coil_duty[SIM_COIL_CLOSE] = drive->coil[ECAV_COIL_CLOSE].duty;
+    b->in.supply_v = drive->supply_v;
+    b->in.disk_rpm = drive->disk_rpm;
+    return 0;
+}
+
+static int be_tick(void *impl, int64_t dt_ns)
+{
+    struct sim_backend *b = impl;
+    int rc;
+
+    if (!b || dt_ns <= 0 || dt_ns > 1000000000)
+        return -EINVAL;
+    if (b->failed)
+        return -EIO;
+    rc = sim_step(b->sim, &b->in, (double)dt_ns * 1e-9);
+    if (rc == -EIO)
+        b->failed = 1;
+    return rc;
+}
+
+static int be_set_bench(void *impl, const struct ecav_bench *bench)
+{
+    struct sim_backend *b = impl;
+
+    if (!b || !bench || !isfinite(bench->supply_flow_lpm) || bench->supply_flow_lpm < 0.0 ||
+        bench->supply_flow_lpm > 100.0 || !isfinite(bench->supply_pressure_bar) ||
+        bench->supply_pressure_bar < 1.0 || bench->supply_pressure_bar > 250.0 ||
+        !isfinite(bench->load_opening) || bench->load_opening < 0.0 || bench->load_opening > 1.0)
+        return -EINVAL;
+    b->in.pump_lpm = bench->supply_flow_lpm;
+    b->in.relief_bar = bench->supply_pressure_bar;
+    b->in.load_opening = bench->load_opening;
+    return 0;
+}
+
+static int be_inject(void *impl, const char *fault, double value)
+{
+    struct sim_backend *b = impl;
+    struct sim_outputs o;
+
+    if (!b || !fault)
+        return -EINVAL;
+    if (!strcmp(fault, "position_stuck")) {
+        sim_get_outputs(b->sim, &o);
+        b->stuck = 1;
+        b->stuck_mm = b->out_of_range ? b->out_of_range_mm : o.position_mm;
+    } else if (!strcmp(fault, "position_out_of_range")) {
+        /* value: the reading in mm; 0 = beyond the +-15 mm range of the LK-G82 laser (Table 6.2) */
+        b->out_of_range = 1;
+        b->out_of_range_mm = value != 0.0 && isfinite(value) ? value : 20.0;
+    } else if (!strcmp(fault, "coil_open") || !strcmp(fault, "coil_short")) {
+        /* value: coil index (0 = open coil, 1 = close coil) */
+        int k = (int)value;
+        if (k < 0 || k >= SIM_NCOILS || value != (double)k)
+            return -EINVAL;
+        return sim_set_coil_fault(b->sim, (enum sim_coil)k,
+                                  !strcmp(fault, "coil_open") ? SIM_COIL_OPEN_CIRCUIT : SIM_COIL_SHORTED);
+    } else if (!strcmp(fault, "pressure_spike")) {
+        /* value: the supply pressure reading in bar, held until "clear" */
+        if (!isfinite(value))
+            return -EINVAL;
+        b->spike = 1;
+        b->spike_bar = value;
+    } else if (!strcmp(fault, "clear")) {
+        b->stuck = b->out_of_range = b->spike = 0;
+        for (int k = 0; k < SIM_NCOILS; k++) {
+            int rc = sim_set_coil_fault(b->sim, (enum sim_coil)k, SIM_COIL_OK);
+            if (rc < 0)
+                return rc;
+        }
+    } else {
+        return -ENOTSUP;
+    }
+    return 0;
+}
+
+const struct ecav_backend_ops ecav_backend_sim = {
+    .name = "sim",
+    .create = be_create,
+    .destroy = be_destroy,
+    .info = be_info,
+    .read = be_read,
+    .write = be_write,
+    .tick = be_tick,
+    .safe = be_safe,
+    .inject = be_inject,
+    .set_bench = be_set_bench,
+};

@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# ecavd on the hardware backend against a fake sysfs tree and the emulated ADC: it starts, answers commands,
+# publishes telemetry and drives the H-bridge pins; a valve that does not move under position control (the
+# emulated position never changes) trips the stuck-sensor fault and every pin goes back to its safe level. A missing
+# spidev or GPIO path is a clear error at start-up.
+. "$(dirname "$0")/lib.sh"
+
+R=$WORK/root
+G=$R/sys/class/gpio
+P=$R/sys/class/pwm/pwmchip0
+mkdir -p "$G" "$P"
+: >"$G/export"; : >"$G/unexport"; : >"$P/export"; : >"$P/unexport"
+for n in 529 539 535 536 517; do   # gpio_base 512 + BCM 17 27 23 24 5 (deploy/ecavd-hw.example.ini)
+    mkdir -p "$G/gpio$n"; : >"$G/gpio$n/direction"; : >"$G/gpio$n/value"; : >"$G/gpio$n/active_low"
+done
+for c in 0 1; do
+    mkdir -p "$P/pwm$c"; for f in period duty_cycle polarity enable; do : >"$P/pwm$c/$f"; done
+done
+pin() { head -c1 "$G/gpio$1/value"; }
+# A regular file keeps the tail of a longer earlier value after pwrite at offset 0: the first line is the value.
+duty() { head -n1 "$P/pwm$1/duty_cycle"; }
+pin_is() { test "$(pin "$1")" = "$2"; }
+
+# Emulated converter inputs (volts): position 1.5 mm, 34 bar supply, 10 bar outlet, ~21 L/min, 43 C, no coil
+# current, 300 rpm. Every channel is inside its transducer's range and off the rails.
+HWARGS=(--config "$ECAV_SRC/deploy/ecavd-hw.example.ini" --set "hw.sysfs_root=$R" --set hw.adc.device=emulated)
+for kv in 0=1.0 1=1.0 2=0.5 3=4.0 4=2.15 5=0.0 6=0.0 7=3.0; do
+    HWARGS+=(--set "hw.adc.emulated_ch${kv%%=*}=${kv#*=}")
+done
+
+out=$("$ECAVD" --config "$ECAV_SRC/deploy/ecavd-hw.example.ini" --set "hw.sysfs_root=$R" \
+      --set hw.adc.device=/dev/spidev9.9 --check 2>&1); rc=$?
+check "missing spidev: start-up refused (exit $rc)" test $rc -ne 0
+check "the message names the device: $out" grep -q "/dev/spidev9.9" <<<"$out"
+out=$("$ECAVD" --config "$ECAV_SRC/deploy/ecavd-hw.example.ini" --set "hw.sysfs_root=$WORK/nowhere" \
+      --set hw.adc.device=emulated --check 2>&1); rc=$?
+check "missing gpio tree: start-up refused (exit $rc)" test $rc -ne 0
+check "the message names the path: $out" grep -q "$WORK/nowhere" <<<"$out"
+
+start_daemon "${HWARGS[@]}" || exit 1
+start_monitor "$WORK/tel.csv"
+check "status says backend hw" test "$(status_field backend)" = hw
+check "all coil pins safe at start" test "$(pin 529)$(pin 535)" = 00
+check "arm" ctl arm
+check "open" ctl open
+check "open coil bridge enabled" wait_until 2 pin_is 529 1
+check "open coil direction forward" test "$(pin 539)" = 1
+check "open coil PWM duty set (got $(duty 0) ns)" test "$(duty 0)" -gt 0
+check "close coil bridge disabled" test "$(pin 535)" = 0
+check "position 3 (the emulated valve stays at 1.5 mm)" ctl position 3
+check "a valve that does not move while driven trips the stuck-sensor fault" wait_until 3 state_is FAULT
+faults=$(status_field faults)
+check "fault bit POSITION_SENSOR (8) set (faults=$faults)" test $((faults & 8)) -eq 8
+check "open coil bridge disabled after the fault" test "$(pin 529)" = 0
+check "open coil PWM duty 0 after the fault" test "$(duty 0)" = 0
+check "telemetry flows on the hw backend" test "$(rows "$WORK/tel.csv")" -gt 100
+check "ecavd exits 0 on SIGTERM" stop_daemon
+stop_monitor
+check "every coil pin safe after shutdown" test "$(pin 529)$(pin 539)$(pin 535)$(pin 536)" = 0000
+finish

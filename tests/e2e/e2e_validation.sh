@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# The service validates everything a client sends: NaN/inf/out-of-stroke positions, unknown kinds, empty client
+# ids, other valves' commands (ignored). Every command gets exactly one ack and the service keeps running.
+. "$(dirname "$0")/lib.sh"
+
+raw() { "$ECAV_RAWCMD" "$ECAV_DOMAIN" "$@"; }
+start_daemon --set sim.valve=poppet || exit 1
+check "arm" ctl arm
+
+SET_POSITION=4
+expect_code() { # expect_code CODE REGEX raw-args...
+    local code=$1 re=$2; shift 2
+    local out; out=$(raw "$@")
+    if [ "${out%% *}" = "$code" ] && grep -Eq "$re" <<<"$out"; then pass "$* -> $out"; else fail "$* -> '$out' (wanted $code /$re/)"; fi
+}
+expect_code -22 "position_mm.*nan|position_mm.*NaN|position_mm" v1 t1 1 $SET_POSITION nan 0
+expect_code -22 "position_mm" v1 t1 2 $SET_POSITION inf 0
+expect_code -22 "position_mm" v1 t1 3 $SET_POSITION -inf 0
+expect_code -22 "position_mm.*\[0, 4\]" v1 t1 4 $SET_POSITION -0.5 0
+expect_code -22 "position_mm.*\[0, 4\]" v1 t1 5 $SET_POSITION 4.01 0
+# Kinds outside the enum never reach the service over Cyclone: its serializer refuses them at the writer
+# (rawcmd exit 4). The service's own check of unknown kinds is covered by the controller's unit tests.
+for k in 8 -1 2147483647; do
+    out=$(raw v1 t1 6 "$k" 0 0); rc=$?
+    check "kind $k refused by the DDS writer itself (exit $rc: $out)" test $rc -eq 4
+done
+expect_code -22 "client_id" v1 "" 9 0 0 0
+expect_code 0 "^0 ?$" v1 t1 10 $SET_POSITION 1.0 0
+expect_code -22 "seq: 10 not above 10" v1 t1 10 $SET_POSITION 1.0 0
+expect_code -22 "seq: 7 not above 10.*replayed or out of order" v1 t1 7 $SET_POSITION 1.0 0
+expect_code 0 "^0 ?$" v1 t2 1 $SET_POSITION 1.0 0
+out=$(raw v2 t1 11 0 0 0 2>&1); rc=$?
+check "a command for another valve gets no ack (rawcmd exit 3, got $rc)" test $rc -eq 3
+check "the service still answers status" ctl status
+check "state is still ARMED" test "$(status_field state)" = ARMED
+check "ecavd exits 0 on SIGTERM" stop_daemon
+finish

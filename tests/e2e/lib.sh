@@ -1,0 +1,84 @@
+# Shared helpers of the end-to-end tests: run ecavd and the clients on loopback, on a domain of the test's own,
+# and read recorded telemetry CSVs. Sourced by each test script; ctest passes the paths in the environment:
+#   ECAVD ECAVCTL ECAVMON ECAV_RAWCMD  programs under test
+#   ECAV_SRC                           source tree (for deploy/ profiles)
+#   ECAV_DOMAIN                        DDS domain id unique to this test, so parallel tests never cross
+set -u
+export CYCLONEDDS_URI="file://${ECAV_SRC}/deploy/cyclonedds-loopback.xml"
+WORK=$(mktemp -d "${TMPDIR:-/tmp}/ecav-e2e.XXXXXX")
+DAEMON_PID=""
+MON_PID=""
+FAILS=0
+CHECKS=0
+
+cleanup() {
+    [ -n "$MON_PID" ] && kill "$MON_PID" 2>/dev/null
+    [ -n "$DAEMON_PID" ] && kill -TERM "$DAEMON_PID" 2>/dev/null && wait "$DAEMON_PID" 2>/dev/null
+    if [ "$FAILS" -eq 0 ]; then rm -rf "$WORK"; else echo "kept $WORK for inspection"; fi
+}
+trap cleanup EXIT
+
+pass() { CHECKS=$((CHECKS + 1)); echo "ok   - $*"; }
+fail() { CHECKS=$((CHECKS + 1)); FAILS=$((FAILS + 1)); echo "FAIL - $*"; }
+check() { # check "description" command...
+    local what=$1; shift
+    if "$@"; then pass "$what"; else fail "$what"; fi
+}
+finish() {
+    echo "$((CHECKS - FAILS)) passed, $FAILS failed"
+    [ "$FAILS" -eq 0 ]
+    exit $?
+}
+
+ctl() { "$ECAVCTL" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --timeout 5000 "$@"; }
+
+# start_daemon [ecavd args...]: start ecavd in the background and wait until it answers status.
+start_daemon() {
+    "$ECAVD" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" "$@" >"$WORK/ecavd.log" 2>&1 &
+    DAEMON_PID=$!
+    for _ in $(seq 1 100); do
+        if ctl --timeout 500 status >/dev/null 2>&1; then return 0; fi
+        kill -0 "$DAEMON_PID" 2>/dev/null || { echo "ecavd died:"; cat "$WORK/ecavd.log"; return 1; }
+    done
+    echo "ecavd does not answer status:"; cat "$WORK/ecavd.log"; return 1
+}
+
+stop_daemon() { # SIGTERM, wait, return ecavd's exit code
+    local rc=0
+    kill -TERM "$DAEMON_PID"
+    wait "$DAEMON_PID" || rc=$?
+    DAEMON_PID=""
+    return $rc
+}
+
+# start_monitor FILE: record every telemetry sample into FILE until stop_monitor.
+start_monitor() {
+    "$ECAVMON" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --quiet --csv "$1" --duration 600 \
+        >"$WORK/ecavmon.log" 2>&1 &
+    MON_PID=$!
+}
+stop_monitor() {
+    kill -INT "$MON_PID" 2>/dev/null
+    wait "$MON_PID" 2>/dev/null
+    MON_PID=""
+}
+
+# col FILE NAME: column number of NAME in the CSV header.
+col() { head -1 "$1" | tr ',' '\n' | grep -nx "$2" | cut -d: -f1; }
+# last FILE NAME: value of NAME in the last sample.
+last() { local c; c=$(col "$1" "$2"); tail -1 "$1" | cut -d, -f"$c"; }
+# max/min FILE NAME [FROM_ROW]: extreme of a column (rows counted after the header).
+colmax() { local c; c=$(col "$1" "$2"); awk -F, -v c="$c" -v from="${3:-1}" 'NR>1 && NR-1>=from {if(m==""||$c>m)m=$c} END{print m}' "$1"; }
+colmin() { local c; c=$(col "$1" "$2"); awk -F, -v c="$c" -v from="${3:-1}" 'NR>1 && NR-1>=from {if(m==""||$c<m)m=$c} END{print m}' "$1"; }
+rows() { echo $(($(wc -l <"$1") - 1)); }
+# float comparison: fcmp A OP B  (OP one of < <= > >=)
+fcmp() { awk -v a="$1" -v b="$3" -v op="$2" 'BEGIN{ r = (op=="<")?(a<b):(op=="<=")?(a<=b):(op==">")?(a>b):(op=="==")?(a==b):(a>=b); exit !r }'; }
+# wait_until SECONDS command...: poll a condition every 50 ms.
+wait_until() {
+    local t=$1; shift
+    local n=$((t * 20))
+    for _ in $(seq 1 "$n"); do "$@" && return 0; sleep 0.05; done
+    return 1
+}
+status_field() { ctl --json status | jq -r ".$1"; }
+state_is() { test "$(status_field state)" = "$1"; }

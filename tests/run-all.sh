@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Set up and run every test that CI runs: install packages, check formatting, then build and run the suite
+# twice: with -Werror, and with AddressSanitizer + UndefinedBehaviorSanitizer. Soak and benchmark labels are
+# left out (run them with ctest -L soak / -L bench).
+#   tests/run-all.sh            everything
+#   tests/run-all.sh --fast     one build (-Werror) only, no sanitizer pass
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+JOBS=$(nproc)
+FAST=0
+[ "${1:-}" = "--fast" ] && FAST=1
+
+deploy/install-deps.sh
+
+echo "== clang-format check"
+bad=$(git ls-files '*.c' '*.h' 2>/dev/null | xargs -r clang-format --dry-run -Werror 2>&1 | grep -c "error:" || true)
+if [ "$bad" != "0" ]; then
+  git ls-files '*.c' '*.h' | xargs clang-format --dry-run -Werror
+  echo "clang-format: $bad formatting errors (run: git ls-files '*.c' '*.h' | xargs clang-format -i)"
+  exit 1
+fi
+
+run_suite() { # run_suite BUILD_DIR [cmake args...]
+  local dir=$1; shift
+  echo "== build $dir $*"
+  cmake -S "$ROOT" -B "$dir" -DECAV_WERROR=ON "$@" >"$dir.configure.log" 2>&1 || { cat "$dir.configure.log"; exit 1; }
+  cmake --build "$dir" -j"$JOBS"
+  echo "== test $dir"
+  ctest --test-dir "$dir" -LE 'soak|bench' -j"$JOBS" --output-on-failure --timeout 300
+}
+
+mkdir -p build
+run_suite build/ci -DCMAKE_BUILD_TYPE=RelWithDebInfo
+if [ $FAST -eq 0 ]; then
+  export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+  run_suite build/asan -DCMAKE_BUILD_TYPE=Debug -DECAV_SANITIZE=address,undefined
+fi
+echo "== all tests passed"

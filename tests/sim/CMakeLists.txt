@@ -1,0 +1,51 @@
+# Simulator tests (label sim): domain checks, model behaviour, the backend through its ops table,
+# calibration against the thesis. One ctest entry per case: "<program> <case>".
+if(NOT TARGET PkgConfig::CMOCKA)
+  pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
+endif()
+
+function(ecav_sim_test_program prog)
+  add_executable(${prog} ${ARGN})
+  ecav_target_defaults(${prog})
+  target_link_libraries(${prog} PRIVATE ecav_sim PkgConfig::CMOCKA m)
+endfunction()
+
+ecav_sim_test_program(test_sim_domains test_domains.c)
+foreach(case yield_stress yield_stress_clamp oring_friction orifice_turbulent orifice_laminar mr_gap_reynolds
+             response_metrics flow_force)
+  ecav_add_test(NAME sim_domains_${case} COMMAND test_sim_domains ${case} LABELS sim TIMEOUT 10)
+endforeach()
+
+ecav_sim_test_program(test_sim_model test_model.c)
+foreach(case poppet_open_close poppet_spring_return no_disk_no_motion coil_directions remanence coil_faults
+             solver_failure bad_inputs params_checks supply_capacitor)
+  ecav_add_test(NAME sim_model_${case} COMMAND test_sim_model ${case} LABELS sim TIMEOUT 60)
+endforeach()
+
+ecav_sim_test_program(test_sim_backend test_backend.c)
+foreach(case backend_open_safe backend_bad_config backend_params_file backend_inject backend_bad_drive)
+  ecav_add_test(NAME sim_backend_${case} COMMAND test_sim_backend ${case} LABELS sim TIMEOUT 60)
+endforeach()
+
+ecav_sim_test_program(test_sim_alloc test_alloc.c)
+ecav_add_test(NAME sim_alloc_step_no_alloc COMMAND test_sim_alloc step_no_alloc LABELS sim TIMEOUT 60)
+
+ecav_sim_test_program(test_sim_calibration test_calibration.c)
+target_compile_definitions(test_sim_calibration PRIVATE ECAV_SIM_PARAMS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../sim/params")
+foreach(case cal_actuator_96v cal_actuator_delay cal_poppet_nominal cal_poppet_as_built cal_poppet_pressure_drop
+             cal_spool)
+  ecav_add_test(NAME sim_calibration_${case} COMMAND test_sim_calibration ${case} LABELS sim TIMEOUT 120)
+endforeach()
+
+ecav_sim_test_program(test_sim_jacobian test_jacobian.c)
+target_include_directories(test_sim_jacobian PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../sim)
+ecav_add_test(NAME sim_jacobian_pattern COMMAND test_sim_jacobian jacobian_pattern LABELS sim TIMEOUT 60)
+
+# Regression traces against tests/sim/data/*.csv (regenerate: see test_regression.c).
+ecav_sim_test_program(test_sim_regression test_regression.c)
+target_compile_definitions(test_sim_regression PRIVATE
+  ECAV_SIM_PARAMS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../sim/params"
+  ECAV_SIM_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
+foreach(case regression_poppet regression_spool)
+  ecav_add_test(NAME sim_${case} COMMAND test_sim_regression ${case} LABELS sim TIMEOUT 60)
+endforeach()

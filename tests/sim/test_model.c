@@ -1,0 +1,340 @@
+/* The model through its public API: poppet opening and closing by peak and hold, spring return, the
+ * position coming from forces (no disk speed, no motion), remanence, coil faults, solver failure. */
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+
+#include "ecav/sim.h"
+#include "sim_test.h"
+
+#define DT 200e-6
+
+struct rig {
+    struct sim_params *p;
+    struct sim *s;
+    struct sim_input in;
+};
+
+static void rig_open(struct rig *r, enum sim_valve v, const char *const *sets)
+{
+    char err[256];
+
+    assert_int_equal(sim_params_create(v, &r->p), 0);
+    for (; sets && *sets; sets += 2) {
+        if (sim_params_set(r->p, sets[0], sets[1], err, sizeof(err)) != 0)
+            fail_msg("%s", err);
+    }
+    assert_int_equal(sim_create(r->p, &r->s), 0);
+    sim_default_input(r->p, &r->in);
+}
+
+static void rig_close(struct rig *r)
+{
+    sim_destroy(r->s);
+    sim_params_destroy(r->p);
+}
+
+/* One coil forward at duty 1, the other off. */
+static void drive(struct sim_input *in, int coil, double duty)
+{
+    for (int k = 0; k < SIM_NCOILS; k++) {
+        in->coil_polarity[k] = k == coil ? 1 : 0;
+        in->coil_duty[k] = k == coil ? duty : 0.0;
+    }
+}
+
+/* Run for ms milliseconds; returns the first time (s) at which the position crosses x_mm in direction
+ * sign (+1 up, -1 down), or NAN. */
+static double run(struct rig *r, double ms, double x_mm, int sign, struct sim_outputs *o)
+{
+    double t_cross = NAN;
+    int n = (int)lround(ms * 1e-3 / DT);
+
+    for (int i = 0; i < n; i++) {
+        int rc = sim_step(r->s, &r->in, DT);
+        if (rc != 0)
+            fail_msg("sim_step: %d at i = %d", rc, i);
+        sim_get_outputs(r->s, o);
+        if (isnan(t_cross) && sign * (o->position_mm - x_mm) >= 0.0)
+            t_cross = o->t_s;
+    }
+    return t_cross;
+}
+
+/* Section 6.5.1 drive: 55 V peak for 12 ms, 12 V hold, 300 rpm, 33 L/min, 34.5 bar. The thesis's own
+ * simulation reaches 4 mm in 7.9 ms (6.6); the model must reach 3.95 mm within 10 ms, stay open while
+ * held, and the close coil must put it back on the seat within 10 ms. */
+static void poppet_open_close(void **state)
+{
+    struct rig r;
+    struct sim_outputs o;
+    double t0, t;
+
+    (void)state;
+    rig_open(&r, SIM_POPPET, NULL);
+    r.in.supply_v = 55.0;
+    r.in.disk_rpm = 300.0;
+    run(&r, 5.0, 0, 1, &o);
+    assert_near(o.position_mm, 0.0, 0.01); /* on the seat */
+    assert_near(o.p_supply_bar, 34.5, 0.6);
+    t0 = o.t_s;
+
+    drive(&r.in, SIM_COIL_OPEN, 1.0);
+    t = run(&r, 12.0, 3.95, 1, &o);
+    drive(&r.in, SIM_COIL_OPEN, 12.0 / 55.0);
+    if (isnan(t))
+        t = run(&r, 88.0, 3.95, 1, &o);
+    else
+        run(&r, 88.0, 0, 1, &o);
+    print_message("poppet opening: 3.95 mm at %.3f ms after the command\n", (t - t0) * 1e3);
+    assert_false(isnan(t));
+    assert_true(t - t0 < 10e-3);
+    assert_true(t - t0 > 3e-3); /* not instantaneous: mass, current rise, flux lag */
+    /* held open at the stop, full flow, pressure down to the load's */
+    assert_near(o.position_mm, 4.0, 0.02);
+    assert_near(o.coil_a[SIM_COIL_OPEN], 12.0 / 4.5, 0.05);
+    assert_true(o.flow_lpm > 30.0);
+    assert_true(o.p_supply_bar < 10.0);
+
+    t0 = o.t_s;
+    drive(&r.in, SIM_COIL_CLOSE, 1.0);
+    t = run(&r, 12.0, 0.05, -1, &o);
+    drive(&r.in, SIM_COIL_CLOSE, 12.0 / 55.0);
+    run(&r, 50.0, 0, 1, &o);
+    print_message("poppet closing: 0.05 mm at %.3f ms after the command\n", (t - t0) * 1e3);
+    assert_false(isnan(t));
+    assert_true(t - t0 < 10e-3);
+    assert_near(o.position_mm, 0.0, 0.02);
+    assert_near(o.p_supply_bar, 34.5, 0.6); /* pump back over the relief */
+    rig_close(&r);
+}
+
+/* Coils off from 4 mm: the 17 N wave spring beats the seal friction and closes the valve. */
+static void poppet_spring_return(void **state)
+{
+    static const char *const sets[] = {"init.position_mm", "4.0", NULL};
+    struct rig r;
+    struct sim_outputs o;
+    double t;
+
+    (void)state;
+    rig_open(&r, SIM_POPPET, sets);
+    sim_get_outputs(r.s, &o);
+    assert_near(o.position_mm, 4.0, 1e-9);
+    t = run(&r, 100.0, 0.05, -1, &o);
+    print_message("spring return: 0.05 mm at %.3f ms\n", t * 1e3);
+    assert_false(isnan(t));
+    assert_true(t < 50e-3);
+    assert_near(o.position_mm, 0.0, 0.02);
+    assert_near(o.velocity_m_s, 0.0, 1e-3);
+    rig_close(&r);
+}
+
+/* The position comes from forces: with the disk at rest a fully energised coil moves nothing (no slip, no
+ * shear drive); with the spring preload removed and no seal friction, gravity pulls the actuator down. */
+static void no_disk_no_motion(void **state)
+{
+    static const char *const sets[] = {"init.disk_rpm", "0", NULL};
+    struct rig r;
+    struct sim_outputs o;
+
+    (void)state;
+    rig_open(&r, SIM_POPPET, sets);
+    r.in.disk_rpm = 0.0;
+    r.in.supply_v = 55.0;
+    drive(&r.in, SIM_COIL_OPEN, 1.0);
+    run(&r, 30.0, 0, 1, &o);
+    assert_true(o.coil_a[SIM_COIL_OPEN] > 10.0);
+    assert_true(o.b_t[SIM_COIL_OPEN] > 1.0);
+    assert_near(o.position_mm, 0.0, 0.01);
+    rig_close(&r);
+}
+
+/* The close coil drives -x, the open coil +x (actuator alone, lifted to mid stroke). */
+static void coil_directions(void **state)
+{
+    static const char *const sets[] = {"init.position_mm", "3.5", NULL};
+    struct rig r;
+    struct sim_outputs o;
+
+    (void)state;
+    rig_open(&r, SIM_ACTUATOR, sets);
+    r.in.supply_v = 55.0;
+    drive(&r.in, SIM_COIL_CLOSE, 1.0);
+    run(&r, 1.0, 0, 1, &o);
+    assert_true(o.f_clutch_n[SIM_COIL_CLOSE] < -20.0); /* still slipping hard: full shear force, down */
+    assert_near(o.f_clutch_n[SIM_COIL_OPEN], 0.0, 1.0);
+    run(&r, 2.0, 0, 1, &o);
+    assert_true(o.position_mm < 3.4);
+    assert_true(o.velocity_m_s < -0.1);
+    rig_close(&r);
+}
+
+/* Remanence (Section 6.7): a forward pulse leaves a residual field after the coil is off; a reverse
+ * pulse clears it. */
+static void remanence(void **state)
+{
+    struct rig r;
+    struct sim_outputs o;
+    double brem;
+
+    (void)state;
+    rig_open(&r, SIM_ACTUATOR, NULL);
+    r.in.supply_v = 55.0;
+    drive(&r.in, SIM_COIL_OPEN, 1.0);
+    run(&r, 12.0, 0, 1, &o);
+    drive(&r.in, -1, 0.0);
+    run(&r, 20.0, 0, 1, &o);
+    assert_near(o.coil_a[SIM_COIL_OPEN], 0.0, 0.01);
+    brem = o.b_t[SIM_COIL_OPEN];
+    print_message("residual flux density after the peak: %.4f T\n", brem);
+    assert_true(brem > 0.03);
+    assert_true(o.tau_yield_kpa[SIM_COIL_OPEN] > 0.5);
+
+    /* reverse pulse, 1.5 ms at 55 V */
+    r.in.coil_polarity[SIM_COIL_OPEN] = -1;
+    r.in.coil_duty[SIM_COIL_OPEN] = 1.0;
+    run(&r, 1.6, 0, 1, &o);
+    drive(&r.in, -1, 0.0);
+    run(&r, 20.0, 0, 1, &o);
+    print_message("residual flux density after a reverse pulse: %.4f T\n", o.b_t[SIM_COIL_OPEN]);
+    assert_true(fabs(o.b_t[SIM_COIL_OPEN]) < 0.5 * brem);
+    rig_close(&r);
+}
+
+/* An open coil carries no current; a shorted one draws far more than the 2.7 A hold and makes no field. */
+static void coil_faults(void **state)
+{
+    struct rig r;
+    struct sim_outputs o;
+
+    (void)state;
+    rig_open(&r, SIM_POPPET, NULL);
+    r.in.supply_v = 55.0;
+    drive(&r.in, SIM_COIL_OPEN, 12.0 / 55.0);
+    assert_int_equal(sim_set_coil_fault(r.s, SIM_COIL_OPEN, SIM_COIL_OPEN_CIRCUIT), 0);
+    run(&r, 10.0, 0, 1, &o);
+    assert_near(o.coil_a[SIM_COIL_OPEN], 0.0, 0.01);
+    assert_near(o.position_mm, 0.0, 0.01);
+
+    assert_int_equal(sim_set_coil_fault(r.s, SIM_COIL_OPEN, SIM_COIL_SHORTED), 0);
+    run(&r, 10.0, 0, 1, &o);
+    assert_true(o.coil_a[SIM_COIL_OPEN] > 3.0 * 12.0 / 4.5);
+    assert_near(o.position_mm, 0.0, 0.01);
+
+    assert_int_equal(sim_set_coil_fault(r.s, SIM_COIL_OPEN, SIM_COIL_OK), 0);
+    run(&r, 30.0, 0, 1, &o);
+    assert_near(o.coil_a[SIM_COIL_OPEN], 12.0 / 4.5, 0.05);
+    assert_int_equal(sim_set_coil_fault(r.s, 2, SIM_COIL_OK), -EINVAL);
+    rig_close(&r);
+}
+
+/* Eq 4.1 with a supply capacitor: behind R_in the peak current settles at V_s / (R_in + R) and the coil
+ * voltage sags from the capacitor's initial charge; without a capacitor the coil sees V_s. */
+static void supply_capacitor(void **state)
+{
+    static const char *const sets[] = {"supply.c_uf", "470", "supply.r_in_ohm", "2.0", NULL};
+    struct rig r;
+    struct sim_outputs o;
+
+    (void)state;
+    rig_open(&r, SIM_ACTUATOR, sets);
+    r.in.supply_v = 55.0;
+    drive(&r.in, SIM_COIL_OPEN, 1.0);
+    run(&r, 2.0, 0, 1, &o);
+    print_message("coil voltage 2 ms into the peak: %.2f V\n", o.coil_v[SIM_COIL_OPEN]);
+    assert_true(o.coil_v[SIM_COIL_OPEN] < 50.0); /* sagging */
+    assert_true(o.coil_v[SIM_COIL_OPEN] > 55.0 * 4.5 / 6.5);
+    run(&r, 40.0, 0, 1, &o);
+    assert_near(o.coil_a[SIM_COIL_OPEN], 55.0 / 6.5, 0.01);
+    assert_near(o.coil_v[SIM_COIL_OPEN], 55.0 * 4.5 / 6.5, 0.05);
+    assert_near(o.bridge_v[SIM_COIL_OPEN], 55.0 * 4.5 / 6.5, 0.05);
+    assert_near(o.bridge_v[SIM_COIL_CLOSE], 55.0, 0.01); /* no load on the other circuit */
+    rig_close(&r);
+
+    rig_open(&r, SIM_ACTUATOR, NULL);
+    r.in.supply_v = 55.0;
+    drive(&r.in, SIM_COIL_OPEN, 1.0);
+    run(&r, 40.0, 0, 1, &o);
+    assert_near(o.coil_a[SIM_COIL_OPEN], 55.0 / 4.5, 0.01);
+    assert_near(o.coil_v[SIM_COIL_OPEN], 55.0, 1e-9);
+    rig_close(&r);
+}
+
+/* A solve that cannot finish returns -EIO, keeps the last good state, refuses further steps until reset. */
+static void solver_failure(void **state)
+{
+    static const char *const sets[] = {"solver.max_step_ms", "0.001", NULL};
+    struct rig r;
+    struct sim_outputs before, after;
+
+    (void)state;
+    rig_open(&r, SIM_POPPET, sets);
+    assert_int_equal(sim_step(r.s, &r.in, DT), 0);
+    sim_get_outputs(r.s, &before);
+    /* 1 s with a 1 us max step needs 1e6 steps; CVODE gives up after its step limit */
+    assert_int_equal(sim_step(r.s, &r.in, 1.0), -EIO);
+    sim_get_outputs(r.s, &after);
+    assert_true(after.t_s == before.t_s);
+    assert_true(after.position_mm == before.position_mm);
+    assert_int_equal(sim_step(r.s, &r.in, DT), -EIO);
+    assert_int_equal(sim_reset(r.s), 0);
+    assert_int_equal(sim_step(r.s, &r.in, DT), 0);
+    rig_close(&r);
+}
+
+/* Bad inputs are rejected, not clamped. */
+static void bad_inputs(void **state)
+{
+    struct rig r;
+    struct sim_input in;
+
+    (void)state;
+    rig_open(&r, SIM_POPPET, NULL);
+    in = r.in;
+    in.coil_polarity[0] = 2;
+    assert_int_equal(sim_step(r.s, &in, DT), -EINVAL);
+    in = r.in;
+    in.coil_duty[1] = 1.5;
+    assert_int_equal(sim_step(r.s, &in, DT), -EINVAL);
+    in = r.in;
+    in.load_opening = NAN;
+    assert_int_equal(sim_step(r.s, &in, DT), -EINVAL);
+    assert_int_equal(sim_step(r.s, &r.in, 0.0), -EINVAL);
+    assert_int_equal(sim_step(r.s, &r.in, DT), 0);
+    rig_close(&r);
+}
+
+/* Parameters: range checks name the key and the range; unknown keys are refused. */
+static void params_checks(void **state)
+{
+    struct sim_params *p;
+    char err[256];
+    double v;
+
+    (void)state;
+    assert_int_equal(sim_params_create(SIM_POPPET, &p), 0);
+    assert_int_equal(sim_params_set(p, "coil.r_ohm", "0.1", err, sizeof(err)), -EINVAL);
+    assert_non_null(strstr(err, "coil.r_ohm"));
+    assert_non_null(strstr(err, "0.5 .. 100 ohm"));
+    assert_int_equal(sim_params_set(p, "coil.r_ohm", "5x", err, sizeof(err)), -EINVAL);
+    assert_int_equal(sim_params_set(p, "coil.bogus", "1", err, sizeof(err)), -ENOENT);
+    assert_non_null(strstr(err, "coil.bogus"));
+    assert_int_equal(sim_params_set(p, "coil.r_ohm", "5", err, sizeof(err)), 0);
+    assert_int_equal(sim_params_get(p, "coil.r_ohm", &v), 0);
+    assert_near(v, 5.0, 0.0);
+    assert_int_equal(sim_params_get(p, "spring.preload_n", &v), 0);
+    assert_near(v, 17.0, 0.0);
+    assert_int_equal(sim_params_set(p, "model.valve", "spool", err, sizeof(err)), -EINVAL);
+    sim_params_destroy(p);
+}
+
+static const struct CMUnitTest tests[] = {
+    cmocka_unit_test(poppet_open_close), cmocka_unit_test(poppet_spring_return),
+    cmocka_unit_test(no_disk_no_motion), cmocka_unit_test(coil_directions),
+    cmocka_unit_test(remanence),         cmocka_unit_test(coil_faults),
+    cmocka_unit_test(solver_failure),    cmocka_unit_test(bad_inputs),
+    cmocka_unit_test(supply_capacitor),  cmocka_unit_test(params_checks),
+};
+
+SIM_TEST_MAIN("sim_model", tests)

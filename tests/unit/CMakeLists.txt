@@ -1,0 +1,13 @@
+# Unit tests (label unit): pure modules, no DDS, no threads except the queue's two.
+if(NOT TARGET PkgConfig::CMOCKA)
+  pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
+endif()
+
+ecav_add_test(NAME unit_config SOURCES test_config.c LIBS ecav_core PkgConfig::CMOCKA LABELS unit TIMEOUT 30)
+set_tests_properties(unit_config PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/data)
+ecav_add_test(NAME unit_spsc SOURCES test_spsc.c LIBS ecav_core PkgConfig::CMOCKA Threads::Threads
+              LABELS unit TIMEOUT 60)
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/ctl.cmake)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/ctl.cmake)
+endif()
