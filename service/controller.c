@@ -699,8 +699,11 @@ static void supervise(struct ctl *c, const struct ctl_input *in, int64_t dt_ns, 
     if (in->faults) {
         uint32_t b = lowest_bit(in->faults);
 
-        latch_fault(c, in->faults, "%s: raised by the service (faults 0x%08x)", ecav_fault_name(b),
-                    in->faults);
+        if (in->fault_reason != NULL && in->fault_reason[0] != '\0')
+            latch_fault(c, in->faults, "%s: %s", ecav_fault_name(b), in->fault_reason);
+        else
+            latch_fault(c, in->faults, "%s: raised by the service (faults 0x%08x)", ecav_fault_name(b),
+                        in->faults);
     }
     if (s->faults) {
         uint32_t b = lowest_bit(s->faults);

@@ -82,6 +82,7 @@ struct valve {
     /* Loop-thread state. */
     uint64_t sample_seq;
     uint32_t io_faults; /* backend I/O errors seen, fed to the next ctl_step */
+    char io_reason[96];
     struct ctl_output last;
     bool have_last;
     char last_client[65];
@@ -208,23 +209,35 @@ static void fill_sample(struct valve *v, const struct ecav_sensors *s, const str
 }
 
 /* One tick of one valve. dt_ns is the time since its previous tick. */
-static void valve_tick(struct svc *s, struct valve *v, int64_t t_ns, int64_t dt_ns, uint32_t loop_faults)
+static void valve_tick(struct svc *s, struct valve *v, int64_t t_ns, int64_t dt_ns, uint32_t loop_faults,
+                       const char *loop_reason)
 {
     struct ecav_sensors sens;
     memset(&sens, 0, sizeof(sens));
     apply_commands(v);
-    if (v->ops->read(v->be, &sens) < 0)
+    int rc = v->ops->read(v->be, &sens);
+    if (rc < 0 && !(v->io_faults & ECAV_FAULT_BACKEND_IO)) {
         v->io_faults |= ECAV_FAULT_BACKEND_IO;
+        snprintf(v->io_reason, sizeof(v->io_reason), "%s backend read failed (error %d)", v->ops->name, rc);
+    }
 
-    struct ctl_input in = {.sensors = sens, .faults = loop_faults | v->io_faults};
+    struct ctl_input in = {.sensors = sens,
+                           .faults = loop_faults | v->io_faults,
+                           .fault_reason = loop_faults ? loop_reason : v->io_reason};
     struct ctl_output out;
     ctl_step(v->ctl, &in, dt_ns, &out);
 
-    if (v->ops->write(v->be, &out.drive) < 0) {
+    if ((rc = v->ops->write(v->be, &out.drive)) < 0) {
+        if (!(v->io_faults & ECAV_FAULT_BACKEND_IO))
+            snprintf(v->io_reason, sizeof(v->io_reason), "%s backend write failed (error %d)", v->ops->name,
+                     rc);
         v->io_faults |= ECAV_FAULT_BACKEND_IO;
         v->ops->safe(v->be);
     }
-    if (v->ops->tick(v->be, dt_ns) < 0) {
+    if ((rc = v->ops->tick(v->be, dt_ns)) < 0) {
+        if (!(v->io_faults & ECAV_FAULT_BACKEND_IO))
+            snprintf(v->io_reason, sizeof(v->io_reason), "%s backend step failed (error %d%s)", v->ops->name,
+                     rc, rc == -EIO && v->info.simulated ? ": the model's solver failed" : "");
         v->io_faults |= ECAV_FAULT_BACKEND_IO;
         v->ops->safe(v->be);
     }
@@ -279,6 +292,7 @@ static void *loop_main(void *arg)
     int64_t sim_t = 0;
     int64_t stop_at = -1; /* tick time after which the loop exits (shutdown_ms after the stop request) */
     int64_t prev_t = deadline - period;
+    char late_reason[96] = "";
 
     for (;;) {
         int64_t t, dt;
@@ -300,8 +314,12 @@ static void *loop_main(void *arg)
                 atomic_fetch_add_explicit(&s->overruns, (uint64_t)missed, memory_order_relaxed);
                 deadline += missed * period;
             }
-            if (late > fault_late_ns)
+            if (late > fault_late_ns) {
                 loop_faults |= ECAV_FAULT_LOOP_OVERRUN;
+                snprintf(late_reason, sizeof(late_reason),
+                         "loop woke %.3f ms after its deadline (limit %.3f ms)", (double)late / 1e6,
+                         (double)fault_late_ns / 1e6);
+            }
             dt = t - prev_t;
             if (dt < period / 2)
                 dt = period / 2;
@@ -320,7 +338,7 @@ static void *loop_main(void *arg)
         }
 
         for (size_t i = 0; i < s->nvalves; i++)
-            valve_tick(s, &s->valves[i], t, dt, loop_faults);
+            valve_tick(s, &s->valves[i], t, dt, loop_faults, late_reason);
         atomic_fetch_add_explicit(&s->loop_count, 1, memory_order_relaxed);
 
         if (stop_at >= 0 && t >= stop_at)

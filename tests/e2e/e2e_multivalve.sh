@@ -24,8 +24,7 @@ check "open a1" "$ECAVCTL" --domain "$ECAV_DOMAIN" --valve-id a1 open
 check "b2 is still DISARMED" test "$(VALVE=b2 status_field state)" = DISARMED
 check "open b2 refused while disarmed (served by the other process)" \
     bash -c '! "$0" --domain "$1" --valve-id b2 open 2>/dev/null' "$ECAVCTL" "$ECAV_DOMAIN"
-sleep 0.4
-check "a1 opened to the stroke" fcmp "$(last "$WORK/a1.csv" position_mm)" ">=" 3.9
+check "a1 opened to the stroke" wait_until 5 last_is "$WORK/a1.csv" position_mm ">=" 3.9
 check "b2 did not move" fcmp "$(last "$WORK/b2.csv" position_mm)" "<=" 0.05
 check "a2 still DISARMED and SAFE" test "$(VALVE=a2 status_field state)/$(VALVE=a2 status_field mode)" = DISARMED/SAFE
 

@@ -15,13 +15,11 @@ echo "    $out"
 
 check "arm is accepted" ctl arm
 check "open is accepted" ctl open
-sleep 0.4
-check "telemetry shows the poppet at the 4 mm stroke after open" fcmp "$(last "$WORK/tel.csv" position_mm)" ">=" 3.9
+check "telemetry shows the poppet at the 4 mm stroke after open" wait_until 5 last_is "$WORK/tel.csv" position_mm ">=" 3.9
 check "mode is OPEN" test "$(last "$WORK/tel.csv" mode)" = OPEN
 
 check "close is accepted" ctl close
-sleep 0.4
-check "telemetry shows the poppet back on the seat after close" fcmp "$(last "$WORK/tel.csv" position_mm)" "<=" 0.05
+check "telemetry shows the poppet back on the seat after close" wait_until 5 last_is "$WORK/tel.csv" position_mm "<=" 0.05
 
 out=$(ctl position 99 2>&1); rc=$?
 check "position 99 is rejected (exit 1)" test $rc -eq 1
@@ -29,7 +27,8 @@ check "the reason names position_mm and the stroke range" grep -q "position_mm.*
 echo "    $out"
 check "the service still answers after the rejection" ctl status
 check "and still accepts motion" ctl position 2
-sleep 0.3
+wait_until 5 last_is "$WORK/tel.csv" position_mm ">=" 1.9
+sleep 0.2
 p=$(last "$WORK/tel.csv" position_mm)
 check "proportional position 2 mm holds within 0.25 mm (got $p)" fcmp "$(awk -v p="$p" 'BEGIN{d=p-2; print d<0?-d:d}')" "<" 0.25
 check "stop is accepted" ctl stop

@@ -20,8 +20,10 @@ expect_code -22 "position_mm.*\[0, 4\]" v1 t1 4 $SET_POSITION -0.5 0
 expect_code -22 "position_mm.*\[0, 4\]" v1 t1 5 $SET_POSITION 4.01 0
 # Kinds outside the enum never reach the service over Cyclone: its serializer refuses them at the writer
 # (rawcmd exit 4). The service's own check of unknown kinds is covered by the controller's unit tests.
+# Cyclone 0.10.2 leaks 256 bytes inside libddsc on that refused-write path: leak checking is off for these
+# three rawcmd runs only (the service is not involved).
 for k in 8 -1 2147483647; do
-    out=$(raw v1 t1 6 "$k" 0 0); rc=$?
+    out=$(ASAN_OPTIONS="${ASAN_OPTIONS:-}:detect_leaks=0" raw v1 t1 6 "$k" 0 0); rc=$?
     check "kind $k refused by the DDS writer itself (exit $rc: $out)" test $rc -eq 4
 done
 expect_code -22 "client_id" v1 "" 9 0 0 0
@@ -32,6 +34,6 @@ expect_code 0 "^0 ?$" v1 t2 1 $SET_POSITION 1.0 0
 out=$(raw v2 t1 11 0 0 0 2>&1); rc=$?
 check "a command for another valve gets no ack (rawcmd exit 3, got $rc)" test $rc -eq 3
 check "the service still answers status" ctl status
-check "state is still ARMED" test "$(status_field state)" = ARMED
+check "state is still ARMED" test "$(status_field state)" = ARMED || ctl status
 check "ecavd exits 0 on SIGTERM" stop_daemon
 finish

@@ -33,8 +33,11 @@ finish() {
 ctl() { "$ECAVCTL" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --timeout 5000 "$@"; }
 
 # start_daemon [ecavd args...]: start ecavd in the background and wait until it answers status.
+# The loop-overrun fault (a wake-up more than overrun_fault_ms late) is set to 1 s here: CI machines are shared
+# and not real-time, and these tests are not about timing (a test that is sets it again after this).
 start_daemon() {
-    "$ECAVD" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" "$@" >"$WORK/ecavd.log" 2>&1 &
+    "$ECAVD" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --set loop.overrun_fault_ms=1000 "$@" \
+        >"$WORK/ecavd.log" 2>&1 &
     DAEMON_PID=$!
     for _ in $(seq 1 100); do
         if ctl --timeout 500 status >/dev/null 2>&1; then return 0; fi
@@ -82,3 +85,5 @@ wait_until() {
 }
 status_field() { ctl --json status | jq -r ".$1"; }
 state_is() { test "$(status_field state)" = "$1"; }
+# last_is FILE NAME OP VALUE: the latest recorded sample satisfies the comparison (for wait_until).
+last_is() { local v; v=$(last "$1" "$2"); [ -n "$v" ] && fcmp "$v" "$3" "$4"; }

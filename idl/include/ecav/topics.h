@@ -22,7 +22,7 @@
 #define ECAV_STATUS_HEARTBEAT_MS 500
 
 /* History depth of telemetry readers and writers, in batches. */
-#define ECAV_TELEMETRY_DEPTH 256
+#define ECAV_TELEMETRY_DEPTH 1024
 
 enum ecav_topic_id {
     ECAV_T_COMMAND,

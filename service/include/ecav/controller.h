@@ -270,7 +270,8 @@ int ctl_set_drive(struct ctl *c, const struct ctl_drive_settings *d, char *reaso
 /* Inputs of one step. */
 struct ctl_input {
     struct ecav_sensors sensors; /* this tick's readings; sensors.faults are backend-detected faults */
-    uint32_t faults; /* faults raised by the service itself (FAULT_LOOP_OVERRUN, FAULT_BACKEND_IO) */
+    uint32_t faults;          /* faults raised by the service itself (FAULT_LOOP_OVERRUN, FAULT_BACKEND_IO) */
+    const char *fault_reason; /* why the service raised them ("loop woke 12.3 ms ..."), or NULL */
 };
 
 struct ctl_output {
