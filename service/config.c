@@ -107,7 +107,7 @@ static bool valid_id(const char *s)
     return true;
 }
 
-enum ktype { K_UINT, K_INT, K_DOUBLE, K_BOOL, K_ID, K_BACKEND, K_DOMAIN, K_VALVES };
+enum ktype { K_UINT, K_INT, K_DOUBLE, K_BOOL, K_ID, K_BACKEND, K_DOMAIN, K_VALVES, K_INJECT };
 
 struct key_desc {
     const char *section;
@@ -123,6 +123,7 @@ static const struct key_desc service_keys[] = {
     {"service", "valve_id", K_ID, OFF(valve_id), 0, 0, ""},
     {"service", "backend", K_BACKEND, OFF(backend), 0, 0, ""},
     {"service", "valves", K_VALVES, 0, 0, 0, ""},
+    {"service", "inject", K_INJECT, 0, 0, 0, ""},
     {"service", "domain", K_DOMAIN, OFF(domain), 0, 232, ""},
     {"service", "status_heartbeat_ms", K_UINT, OFF(status_heartbeat_ms), 50, 500, "ms"},
     {"service", "telemetry_batch", K_UINT, OFF(telemetry_batch), 1, 128, "samples"},
@@ -331,6 +332,28 @@ static int set_typed(void *base, const struct key_desc *d, const char *value, ch
         if (cfg->nvalves == 0) {
             snprintf(msg, msglen, "empty list (expected ids separated by commas, e.g. v1, v2)");
             return -EINVAL;
+        }
+        return 0;
+    }
+    case K_INJECT: {
+        struct ecav_config *cfg = base;
+        char list[256];
+        snprintf(list, sizeof(list), "%s", value);
+        cfg->ninject = 0;
+        for (char *save = NULL, *tok = strtok_r(list, ", \t", &save); tok != NULL;
+             tok = strtok_r(NULL, ", \t", &save)) {
+            const char *colon = strchr(tok, ':');
+            double v;
+            if (strlen(tok) >= sizeof(cfg->inject[0]) || tok[0] == ':' ||
+                (colon != NULL && ecav_parse_double(colon + 1, &v) < 0)) {
+                snprintf(msg, msglen, "'%s' is not name or name:number (at most 47 characters)", tok);
+                return -EINVAL;
+            }
+            if (cfg->ninject >= sizeof(cfg->inject) / sizeof(cfg->inject[0])) {
+                snprintf(msg, msglen, "more than 8 faults");
+                return -EINVAL;
+            }
+            snprintf(cfg->inject[cfg->ninject++], sizeof(cfg->inject[0]), "%s", tok);
         }
         return 0;
     }

@@ -29,7 +29,7 @@ static void usage(FILE *f)
         "    ecav/command (one ecav/command_ack each), ecav/status, ecav/telemetry at the full loop rate.\n"
         "    The valve starts DISARMED with both coils off. SIGINT/SIGTERM disarm it, publish the final "
         "status\n"
-        "    and exit 0.\n"
+        "    and exit 0. SIGUSR1 runs the next fault drill of [service] inject (backend fault injection).\n"
         "\n"
         "OPTIONS\n"
         "    -c, --config FILE     ini config file (see deploy/ecavd.ini for every key)\n"
@@ -56,8 +56,11 @@ static struct svc *g_svc;
 
 static void on_signal(int sig)
 {
-    (void)sig;
-    if (g_svc != NULL)
+    if (g_svc == NULL)
+        return;
+    if (sig == SIGUSR1)
+        svc_inject_next(g_svc);
+    else
         svc_stop(g_svc);
 }
 
@@ -169,6 +172,7 @@ int main(int argc, char **argv)
     sigemptyset(&sa.sa_mask);
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
+    sigaction(SIGUSR1, &sa, NULL);
     signal(SIGPIPE, SIG_IGN);
 
     rc = svc_start(svc, err, sizeof(err));

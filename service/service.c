@@ -55,7 +55,7 @@ struct cmd_msg {
 };
 
 /* Loop -> DDS thread: the verdict on a command, or a change of the valve's state. */
-enum event_type { EV_ACK, EV_STATUS };
+enum event_type { EV_ACK, EV_STATUS, EV_LOG };
 struct event_msg {
     enum event_type type;
     uint32_t seq;
@@ -119,8 +119,10 @@ struct svc {
 
     pthread_t loop_thread, dds_thread;
     bool loop_started, dds_started;
-    _Atomic int stop_req;  /* set by svc_stop */
-    _Atomic int loop_done; /* loop has driven everything safe and exited */
+    _Atomic int stop_req;        /* set by svc_stop */
+    _Atomic int loop_done;       /* loop has driven everything safe and exited */
+    _Atomic unsigned inject_req; /* fault drills requested (svc_inject_next) */
+    unsigned inject_done;        /* ... and applied by the loop */
     int loop_rc, dds_rc;
 
     /* Loop statistics (written by the loop, read by the DDS thread). */
@@ -283,6 +285,32 @@ static void record_latency(struct svc *s, int64_t late_ns)
         atomic_store_explicit(&s->lat_max_ns, (uint64_t)late_ns, memory_order_relaxed);
 }
 
+/* Fault drill: the next configured injection, to every valve's backend (loop thread). */
+static void apply_injection(struct svc *s)
+{
+    unsigned k = s->inject_done++;
+    if (k >= s->cfg.ninject)
+        return;
+    char name[48];
+    double value = 0.0;
+    snprintf(name, sizeof(name), "%s", s->cfg.inject[k]);
+    char *colon = strchr(name, ':');
+    if (colon != NULL) {
+        *colon = '\0';
+        value = strtod(colon + 1, NULL);
+    }
+    for (size_t i = 0; i < s->nvalves; i++) {
+        struct valve *v = &s->valves[i];
+        int rc = v->ops->inject != NULL ? v->ops->inject(v->be, name, value) : -ENOTSUP;
+        struct event_msg ev;
+        memset(&ev, 0, sizeof(ev));
+        ev.type = EV_LOG;
+        snprintf(ev.reason, sizeof(ev.reason), "fault drill %u on %s: %s%s%s", k + 1, v->id, s->cfg.inject[k],
+                 rc < 0 ? " refused by the backend: " : " injected", rc < 0 ? strerror(-rc) : "");
+        push_event(v, &ev);
+    }
+}
+
 static void *loop_main(void *arg)
 {
     struct svc *s = arg;
@@ -336,7 +364,8 @@ static void *loop_main(void *arg)
             }
             stop_at = t + (int64_t)s->cfg.shutdown_ms * 1000000;
         }
-
+        if (atomic_load_explicit(&s->inject_req, memory_order_relaxed) != s->inject_done)
+            apply_injection(s);
         for (size_t i = 0; i < s->nvalves; i++)
             valve_tick(s, &s->valves[i], t, dt, loop_faults, late_reason);
         atomic_fetch_add_explicit(&s->loop_count, 1, memory_order_relaxed);
@@ -538,6 +567,10 @@ static void drain_events(struct svc *s, struct valve *v)
     while (spsc_pop(v->ev_q, &ev) == 0) {
         if (ev.type == EV_ACK) {
             write_ack(s, v->id, ev.client_id, ev.seq, ev.code, ev.reason);
+            continue;
+        }
+        if (ev.type == EV_LOG) { /* the loop never logs; the DDS thread does it for it */
+            fprintf(stderr, "ecavd: %s\n", ev.reason);
             continue;
         }
         ecav_Status *st = &v->status;
@@ -823,6 +856,11 @@ int svc_start(struct svc *s, char *err, size_t errlen)
     s->dds_started = true;
     pthread_setname_np(s->dds_thread, "ecavd-dds");
     return 0;
+}
+
+void svc_inject_next(struct svc *s)
+{
+    atomic_fetch_add_explicit(&s->inject_req, 1, memory_order_relaxed);
 }
 
 void svc_stop(struct svc *s)

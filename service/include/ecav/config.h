@@ -36,6 +36,10 @@ struct ecav_config {
     uint32_t telemetry_batch; /* loop samples per DDS Telemetry sample, 1..128 */
     uint32_t telemetry_queue; /* loop -> DDS queue capacity, samples (power of two) */
     uint32_t shutdown_ms;     /* loop keeps ticking with coils off this long on SIGTERM */
+    /* Fault drills: each SIGUSR1 makes the loop call the backend's inject() with the next of these
+     * ("name" or "name:value", e.g. position_stuck, pressure_spike:150); see deploy/ecavd.ini. */
+    char inject[8][48];
+    size_t ninject;
     /* [loop] */
     double rate_hz; /* 100..20000 */
     bool sched_fifo;

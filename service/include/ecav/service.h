@@ -31,6 +31,9 @@ int svc_create(const struct ecav_config *cfg, struct svc **ret, char *err, size_
 int svc_start(struct svc *s, char *err, size_t errlen) __attribute__((warn_unused_result));
 /* Ask the threads to finish (safe to call from a signal handler). */
 void svc_stop(struct svc *s);
+/* Fault drill (safe to call from a signal handler): the loop applies the next [service] inject entry to every
+ * valve's backend at its next tick. Without entries, or past the last one, nothing happens. */
+void svc_inject_next(struct svc *s);
 /* Wait for both threads after svc_stop(). Returns 0, or a negative errno if a thread failed. */
 int svc_join(struct svc *s);
 /* Free everything (backend driven safe first). Accepts NULL and a service that was never started. */
