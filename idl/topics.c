@@ -42,6 +42,8 @@ dds_qos_t *ecav_qos(enum ecav_topic_id id)
         dds_qset_history(q, DDS_HISTORY_KEEP_ALL, DDS_LENGTH_UNLIMITED);
         break;
     case ECAV_T_STATUS:
+        dds_qset_deadline(q, DDS_MSECS(ECAV_STATUS_DEADLINE_MS));
+        /* fall through */
     case ECAV_T_EXPERIMENT_CONFIG:
         dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
         dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);

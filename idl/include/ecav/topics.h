@@ -20,6 +20,9 @@
 
 /* Status heartbeat: the service republishes Status at least this often; readers use it as their deadline. */
 #define ECAV_STATUS_HEARTBEAT_MS 500
+/* Deadline QoS of Status readers and writers: twice the longest heartbeat. A reader whose requested
+ * deadline is missed knows the service stopped publishing (DDS_REQUESTED_DEADLINE_MISSED_STATUS). */
+#define ECAV_STATUS_DEADLINE_MS 1000
 
 /* History depth of telemetry readers and writers, in batches. */
 #define ECAV_TELEMETRY_DEPTH 1024
@@ -40,8 +43,8 @@ const dds_topic_descriptor_t *ecav_topic_descriptor(enum ecav_topic_id id);
 
 /* A new QoS object for a reader or writer of the topic; free with dds_delete_qos().
  * Commands, acks: reliable, volatile, keep-all (no command or ack is ever overwritten; a writer that outruns
- *   its readers is flow-controlled instead).
- * Status, experiment config: reliable, transient-local, keep-last 1 (late joiners get the latest). The
+ *   its readers is flow-controlled instead). * Status, experiment config: reliable, transient-local,
+ * keep-last 1 (late joiners get the latest); Status also has a deadline of ECAV_STATUS_DEADLINE_MS. The
  *   service reads experiment configs with a volatile reader (ecav_qos_service_config_reader) so a config
  *   written before it started is never run.
  * Experiment results: reliable, transient-local, keep-last 8.
