@@ -1,4 +1,4 @@
-# clients/: the ecav_client library and the programs built on it (ecavctl, ecavmon).
+# clients/: the ecav_client library and the programs built on it (ecavctl, ecavmon, ecavexp).
 # Clients depend on the IDL types (ecav::idl) and this library only, never on the service's internals.
 
 add_library(ecav_client STATIC client.c)
@@ -16,4 +16,8 @@ add_executable(ecavmon ecavmon.c cli_util.c)
 ecav_target_defaults(ecavmon)
 target_link_libraries(ecavmon PRIVATE ecav::client m)
 
-install(TARGETS ecavctl ecavmon RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+add_executable(ecavexp ecavexp.c cli_util.c)
+ecav_target_defaults(ecavexp)
+target_link_libraries(ecavexp PRIVATE ecav::client PkgConfig::INIH PkgConfig::JANSSON m)
+
+install(TARGETS ecavctl ecavmon ecavexp RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

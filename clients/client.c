@@ -31,6 +31,8 @@ struct ecav_client {
     dds_entity_t ws_status;    /* status arrived */
     dds_entity_t ws_ack;       /* ack arrived */
     dds_entity_t ws_telemetry; /* telemetry arrived */
+    dds_entity_t config_writer;
+    dds_entity_t result_reader, ws_result; /* result arrived */
 };
 
 static int errno_of(dds_return_t rc)
@@ -714,4 +716,219 @@ const char *ecav_client_errno_name(int err)
     if (err == 0 || err == INT_MIN)
         return NULL;
     return strerrorname_np(err < 0 ? -err : err);
+}
+
+/* ----- experiments ----- */
+
+int ecav_client_experiment_open(struct ecav_client *c)
+{
+    int err;
+
+    if (c == NULL)
+        return -EINVAL;
+    if ((err = ensure_command_endpoints(c)) < 0 || (err = ensure_topic(c, ECAV_T_EXPERIMENT_CONFIG)) < 0 ||
+        (err = ensure_topic(c, ECAV_T_EXPERIMENT_RESULT)) < 0)
+        return err;
+    if (c->result_reader <= 0) {
+        dds_entity_t rd = new_reader(c, ECAV_T_EXPERIMENT_RESULT);
+        if (rd < 0)
+            return errno_of(rd);
+        dds_entity_t ws = dds_create_waitset(c->participant);
+        dds_entity_t cond = dds_create_readcondition(rd, DDS_ANY_STATE);
+        if (ws < 0 || cond < 0 || dds_waitset_attach(ws, cond, 0) < 0) {
+            dds_delete(rd);
+            if (ws > 0)
+                dds_delete(ws);
+            return -EIO;
+        }
+        c->result_reader = rd;
+        c->ws_result = ws;
+    }
+    if (c->config_writer <= 0) {
+        dds_qos_t *q = ecav_qos(ECAV_T_EXPERIMENT_CONFIG);
+        if (q == NULL)
+            return -ENOMEM;
+        dds_entity_t wr = dds_create_writer(c->participant, c->topic[ECAV_T_EXPERIMENT_CONFIG], q, NULL);
+        dds_delete_qos(q);
+        if (wr < 0)
+            return errno_of(wr);
+        c->config_writer = wr;
+    }
+    return 0;
+}
+
+int ecav_client_wait_for_experiment_service(struct ecav_client *c, int timeout_ms)
+{
+    int64_t deadline = deadline_of(timeout_ms);
+    int err;
+
+    if (c == NULL)
+        return -EINVAL;
+    if ((err = ecav_client_experiment_open(c)) < 0)
+        return err;
+    for (;;) {
+        dds_publication_matched_status_t pm;
+        dds_subscription_matched_status_t rm, tm = {.current_count = 1};
+
+        if (dds_get_publication_matched_status(c->config_writer, &pm) < 0 ||
+            dds_get_subscription_matched_status(c->result_reader, &rm) < 0 ||
+            (c->telemetry_reader > 0 && dds_get_subscription_matched_status(c->telemetry_reader, &tm) < 0))
+            return -EIO;
+        if (pm.current_count > 0 && rm.current_count > 0 && tm.current_count > 0)
+            break;
+        if (mono_ns() >= deadline)
+            return -ETIMEDOUT;
+        struct timespec d = {0,
+                             10000000}; /* discovery is not signalled on a waitset here: poll every 10 ms */
+        nanosleep(&d, NULL);
+    }
+    int64_t left = deadline == INT64_MAX ? -1 : (deadline - mono_ns()) / 1000000;
+    return ecav_client_wait_for_service(c, left < 0 && deadline != INT64_MAX ? 0 : (int)left);
+}
+
+int ecav_client_start_experiment(struct ecav_client *c, ecav_ExperimentConfig *cfg, int timeout_ms,
+                                 ecav_CommandAck *ret_ack)
+{
+    int err;
+
+    if (c == NULL || cfg == NULL || !id_ok(cfg->run_id, sizeof(cfg->run_id) - 1))
+        return -EINVAL;
+    if ((err = ecav_client_experiment_open(c)) < 0)
+        return err;
+
+    dds_publication_matched_status_t pm;
+    if (dds_get_publication_matched_status(c->config_writer, &pm) < 0)
+        return -EIO;
+    if (pm.current_count == 0)
+        return -ENOTCONN;
+
+    ecav_CommandAck ack;
+    if ((err = take_acks(c, 0, &ack)) < 0)
+        return err;
+
+    snprintf(cfg->valve_id, sizeof(cfg->valve_id), "%s", c->valve_id);
+    snprintf(cfg->client_id, sizeof(cfg->client_id), "%s", c->client_id);
+    cfg->seq = c->seq++;
+    if (c->seq == 0)
+        c->seq = 1;
+
+    int64_t deadline = deadline_of(timeout_ms);
+    dds_return_t rc = dds_write(c->config_writer, cfg);
+    if (rc < 0)
+        return errno_of(rc);
+    for (;;) {
+        if ((err = take_acks(c, cfg->seq, &ack)) < 0)
+            return err;
+        if (err == 1) {
+            if (ret_ack != NULL)
+                *ret_ack = ack;
+            return ack.code == 0 ? 0 : ECAV_CLIENT_REJECTED;
+        }
+        if ((err = wait_until(c->ws_ack, deadline)) < 0)
+            return err;
+        if (err == 0)
+            return -ETIMEDOUT;
+    }
+}
+
+void ecav_client_experiment_result_free(ecav_ExperimentResult *r)
+{
+    if (r != NULL)
+        ecav_ExperimentResult_free(r, DDS_FREE_ALL);
+}
+
+/* Take queued results one at a time into samples of our own (deep copies); keep the one for run_id/seq.
+ * Returns 1 found (*out set), 0 not yet, negative errno. */
+static int take_result(struct ecav_client *c, const char *run_id, uint32_t seq, ecav_ExperimentResult **out)
+{
+    for (;;) {
+        ecav_ExperimentResult *r = ecav_ExperimentResult__alloc();
+        if (r == NULL)
+            return -ENOMEM;
+        void *buf[1] = {r};
+        dds_sample_info_t si;
+        dds_return_t n = dds_take(c->result_reader, buf, &si, 1, 1);
+        if (n <= 0) {
+            ecav_ExperimentResult_free(r, DDS_FREE_ALL);
+            return n < 0 ? errno_of(n) : 0;
+        }
+        if (si.valid_data && strcmp(r->valve_id, c->valve_id) == 0 && strcmp(r->run_id, run_id) == 0 &&
+            strcmp(r->client_id, c->client_id) == 0 && r->seq == seq) {
+            *out = r;
+            return 1;
+        }
+        ecav_ExperimentResult_free(r, DDS_FREE_ALL);
+    }
+}
+
+int ecav_client_wait_experiment_result(struct ecav_client *c, const char *run_id, uint32_t seq,
+                                       int timeout_ms, ecav_ExperimentResult **ret_result)
+{
+    int err;
+
+    if (c == NULL || ret_result == NULL || !id_ok(run_id, 64))
+        return -EINVAL;
+    if ((err = ecav_client_experiment_open(c)) < 0)
+        return err;
+    int64_t deadline = deadline_of(timeout_ms);
+    for (;;) {
+        if ((err = take_result(c, run_id, seq, ret_result)) != 0)
+            return err < 0 ? err : 0;
+        if ((err = wait_until(c->ws_result, deadline)) < 0)
+            return err;
+        if (err == 0)
+            return -ETIMEDOUT;
+    }
+}
+
+int ecav_client_abort_experiment(struct ecav_client *c, int timeout_ms, ecav_CommandAck *ret_ack)
+{
+    return ecav_client_send_command(c, ecav_CMD_STOP, 0.0, 0, timeout_ms, ret_ack);
+}
+
+const char *ecav_client_experiment_kind_name(ecav_ExperimentKind k)
+{
+    switch (k) {
+    case ecav_EXP_STEP:
+        return "step";
+    case ecav_EXP_TRAIN:
+        return "train";
+    case ecav_EXP_PQ_SWEEP:
+        return "pq";
+    case ecav_EXP_FREQ_RESPONSE:
+        return "freq";
+    case ecav_EXP_DRIVE_SWEEP:
+        return "drive_sweep";
+    }
+    return "unknown";
+}
+
+const char *ecav_client_outcome_name(ecav_ExperimentOutcome o)
+{
+    switch (o) {
+    case ecav_EXP_COMPLETED:
+        return "COMPLETED";
+    case ecav_EXP_ABORTED:
+        return "ABORTED";
+    case ecav_EXP_FAULTED:
+        return "FAULTED";
+    }
+    return "UNKNOWN";
+}
+
+const char *ecav_client_drive_param_name(ecav_DriveParam p)
+{
+    switch (p) {
+    case ecav_DRIVE_PEAK_MS:
+        return "peak_ms";
+    case ecav_DRIVE_REVERSE_PEAK_MS:
+        return "reverse_peak_ms";
+    case ecav_DRIVE_PEAK_V:
+        return "peak_v";
+    case ecav_DRIVE_DISK_RPM:
+        return "disk_rpm";
+    case ecav_DRIVE_HOLD_V:
+        return "hold_v";
+    }
+    return "unknown";
 }

@@ -17,6 +17,8 @@
 
 #include "ecav/backend.h"
 #include "ecav/controller.h"
+#include "ecav/experiment.h"
+#include "ecav/experiment_idl.h"
 #include "ecav/spsc.h"
 #include "ecav/topics.h"
 #include "ecav/types.h"
@@ -55,7 +57,16 @@ struct cmd_msg {
 };
 
 /* Loop -> DDS thread: the verdict on a command, or a change of the valve's state. */
-enum event_type { EV_ACK, EV_STATUS, EV_LOG };
+/* DDS thread -> loop: an experiment to start (created, validated; the loop only starts and steps it). */
+struct exp_msg {
+    struct exp_runner *run;
+    uint32_t seq;
+    char client_id[65];
+};
+
+/* EV_EXP_DONE hands a finished runner back for publication and freeing; EV_EXP_DISCARD one that never ran:
+ * the loop neither allocates nor frees. */
+enum event_type { EV_ACK, EV_STATUS, EV_LOG, EV_EXP_DONE, EV_EXP_DISCARD };
 struct event_msg {
     enum event_type type;
     uint32_t seq;
@@ -67,6 +78,8 @@ struct event_msg {
     enum ctl_mode mode;
     uint32_t faults;
     double setpoint_mm;
+    /* EV_EXP_DONE, EV_EXP_DISCARD */
+    struct exp_runner *run;
 };
 
 struct valve {
@@ -75,9 +88,12 @@ struct valve {
     void *be;
     struct ecav_backend_info info;
     struct ctl *ctl;
-    struct spsc *cmd_q; /* DDS -> loop */
-    struct spsc *ev_q;  /* loop -> DDS */
-    struct spsc *tel_q; /* loop -> DDS: ecav_TelemetrySample */
+    struct spsc *cmd_q;     /* DDS -> loop */
+    struct spsc *ev_q;      /* loop -> DDS */
+    struct spsc *tel_q;     /* loop -> DDS: ecav_TelemetrySample */
+    struct spsc *exp_q;     /* DDS -> loop: struct exp_msg */
+    struct ctl_config cc;   /* the controller's config (experiment configs are validated against it) */
+    struct exp_runner *exp; /* loop thread: the running experiment, or NULL */
 
     /* Loop-thread state. */
     uint64_t sample_seq;
@@ -116,6 +132,7 @@ struct svc {
 
     dds_entity_t participant, t[ECAV_T_COUNT];
     dds_entity_t rd_cmd, wr_ack, wr_status, wr_tel, waitset, rc_cmd;
+    dds_entity_t rd_exp, wr_result, rc_exp;
 
     pthread_t loop_thread, dds_thread;
     bool loop_started, dds_started;
@@ -169,6 +186,34 @@ static void push_event(struct valve *v, const struct event_msg *ev)
         atomic_fetch_add_explicit(&v->ev_dropped, 1, memory_order_relaxed);
 }
 
+/* Experiments handed over by the DDS thread: started now (acked with the verdict) or handed back. */
+static void start_experiments(struct valve *v)
+{
+    struct exp_msg m;
+    struct event_msg ev;
+    while (spsc_pop(v->exp_q, &m) == 0) {
+        memset(&ev, 0, sizeof(ev));
+        ev.type = EV_ACK;
+        ev.seq = m.seq;
+        memcpy(ev.client_id, m.client_id, sizeof(ev.client_id));
+        if (v->exp != NULL) {
+            ev.code = -EBUSY;
+            snprintf(ev.reason, sizeof(ev.reason),
+                     "experiment: another run is in progress (abort it with stop)");
+        } else {
+            ev.code = exp_start(m.run, v->ctl, v->sample_seq, ev.reason, sizeof(ev.reason));
+        }
+        push_event(v, &ev);
+        if (ev.code == 0) {
+            v->exp = m.run;
+            memcpy(v->last_client, m.client_id, sizeof(v->last_client));
+        } else {
+            struct event_msg back = {.type = EV_EXP_DISCARD, .run = m.run};
+            push_event(v, &back);
+        }
+    }
+}
+
 static void apply_commands(struct valve *v)
 {
     struct cmd_msg m;
@@ -217,10 +262,23 @@ static void valve_tick(struct svc *s, struct valve *v, int64_t t_ns, int64_t dt_
     struct ecav_sensors sens;
     memset(&sens, 0, sizeof(sens));
     apply_commands(v);
+    start_experiments(v);
     int rc = v->ops->read(v->be, &sens);
     if (rc < 0 && !(v->io_faults & ECAV_FAULT_BACKEND_IO)) {
         v->io_faults |= ECAV_FAULT_BACKEND_IO;
         snprintf(v->io_reason, sizeof(v->io_reason), "%s backend read failed (error %d)", v->ops->name, rc);
+    }
+    if (v->exp != NULL) {
+        /* The experiment runner issues its commands before this tick's ctl_step. */
+        struct exp_status es;
+        exp_step(v->exp, v->ctl, &sens, v->have_last ? &v->last : NULL, dt_ns, &es);
+        if (es.bench_changed && (v->ops->set_bench == NULL || v->ops->set_bench(v->be, &es.bench) < 0))
+            exp_abort(v->exp, "bench: the backend refused the supply flow / pressure setting");
+        if (es.done) {
+            struct event_msg done = {.type = EV_EXP_DONE, .run = v->exp};
+            push_event(v, &done);
+            v->exp = NULL;
+        }
     }
 
     struct ctl_input in = {.sensors = sens,
@@ -481,6 +539,74 @@ static void take_commands(struct svc *s)
     }
 }
 
+/* Experiment configs: validated here (every field, against this valve's limits), created, handed to the
+ * loop, which starts the run and acks it. A config refused here is acked here. */
+static void take_experiments(struct svc *s)
+{
+    char reason[161];
+    int64_t wall = now_ns();
+    for (;;) {
+        void *ptr = NULL;
+        dds_sample_info_t info;
+        dds_return_t n = dds_take(s->rd_exp, &ptr, &info, 1, 1);
+        if (n <= 0)
+            return;
+        const ecav_ExperimentConfig *c = ptr;
+        struct valve *v = info.valid_data ? find_valve(s, c->valve_id) : NULL;
+        if (v == NULL) {
+            dds_return_loan(s->rd_exp, &ptr, n);
+            continue;
+        }
+        struct exp_config ec;
+        struct exp_runner *run = NULL;
+        int code = 0;
+        if (c->client_id[0] == '\0') {
+            code = -EINVAL;
+            snprintf(reason, sizeof(reason), "client_id: empty (1..64 characters identifying the sender)");
+        } else if ((code = check_seq(s, c->client_id, c->seq, wall, reason, sizeof(reason))) < 0) {
+        } else if ((code = exp_config_from_idl(c, &ec, reason, sizeof(reason))) < 0 ||
+                   (code = exp_config_validate(&ec, &v->cc, reason, sizeof(reason))) < 0) {
+        } else if (exp_config_needs_bench(&ec) && v->ops->set_bench == NULL) {
+            code = -EOPNOTSUPP;
+            snprintf(
+                reason, sizeof(reason),
+                "supply_flow_lpm/supply_pressure_bar: the %s backend cannot set the bench (set the pump and "
+                "relief by hand and leave these fields at 0)",
+                v->ops->name);
+        } else if ((code = exp_create(&ec, &v->cc, v->info.valve_type, &run)) < 0) {
+            snprintf(reason, sizeof(reason), "experiment: cannot create the run (%s)", strerror(-code));
+        } else {
+            struct exp_msg m = {.run = run, .seq = c->seq};
+            snprintf(m.client_id, sizeof(m.client_id), "%s", c->client_id);
+            if (spsc_push(v->exp_q, &m) < 0) {
+                exp_destroy(run);
+                code = -EBUSY;
+                snprintf(reason, sizeof(reason), "experiment: another config is waiting to start; retry");
+            }
+        }
+        if (code < 0)
+            write_ack(s, c->valve_id, c->client_id, c->seq, code, reason);
+        dds_return_loan(s->rd_exp, &ptr, n);
+    }
+}
+
+static void publish_result(struct svc *s, struct valve *v, struct exp_runner *run)
+{
+    const struct exp_result *r = exp_get_result(run);
+    ecav_ExperimentResult msg;
+    if (r == NULL || exp_result_to_idl(r, &msg) < 0) {
+        fprintf(stderr, "ecavd: valve %s: experiment result could not be built (out of memory)\n", v->id);
+        exp_destroy(run);
+        return;
+    }
+    dds_return_t rc = dds_write(s->wr_result, &msg);
+    if (rc < 0)
+        fprintf(stderr, "ecavd: valve %s: writing experiment result %s: %s\n", v->id, msg.run_id,
+                dds_strretcode(rc));
+    ecav_ExperimentResult_free(&msg, DDS_FREE_CONTENTS);
+    exp_destroy(run);
+}
+
 static void publish_batch(struct svc *s, struct valve *v)
 {
     if (v->nbatch == 0)
@@ -569,6 +695,14 @@ static void drain_events(struct svc *s, struct valve *v)
             write_ack(s, v->id, ev.client_id, ev.seq, ev.code, ev.reason);
             continue;
         }
+        if (ev.type == EV_EXP_DONE) {
+            publish_result(s, v, ev.run);
+            continue;
+        }
+        if (ev.type == EV_EXP_DISCARD) {
+            exp_destroy(ev.run);
+            continue;
+        }
         if (ev.type == EV_LOG) { /* the loop never logs; the DDS thread does it for it */
             fprintf(stderr, "ecavd: %s\n", ev.reason);
             continue;
@@ -626,6 +760,7 @@ static void *dds_main(void *arg)
     while (!atomic_load_explicit(&s->loop_done, memory_order_acquire)) {
         (void)dds_waitset_wait(s->waitset, NULL, 0, DDS_POLL_NS);
         take_commands(s);
+        take_experiments(s);
         dds_service_round(s);
         watchdog_round(s);
     }
@@ -717,10 +852,12 @@ static int create_valve(struct svc *s, size_t index, char *err, size_t errlen)
     }
     if ((rc = spsc_create(sizeof(struct cmd_msg), CMD_QUEUE, &v->cmd_q)) < 0 ||
         (rc = spsc_create(sizeof(struct event_msg), EVENT_QUEUE, &v->ev_q)) < 0 ||
-        (rc = spsc_create(sizeof(ecav_TelemetrySample), cfg->telemetry_queue, &v->tel_q)) < 0) {
+        (rc = spsc_create(sizeof(ecav_TelemetrySample), cfg->telemetry_queue, &v->tel_q)) < 0 ||
+        (rc = spsc_create(sizeof(struct exp_msg), 4, &v->exp_q)) < 0) {
         snprintf(err, errlen, "queues: %s", strerror(-rc));
         goto out;
     }
+    v->cc = cc;
     init_status(v, &cc);
 out:
     free(kv);
@@ -757,7 +894,14 @@ static int create_dds(struct svc *s, char *err, size_t errlen)
     q = ecav_qos(ECAV_T_TELEMETRY);
     s->wr_tel = dds_create_writer(s->participant, s->t[ECAV_T_TELEMETRY], q, NULL);
     dds_delete_qos(q);
-    if (s->rd_cmd < 0 || s->wr_ack < 0 || s->wr_status < 0 || s->wr_tel < 0) {
+    q = ecav_qos_service_config_reader();
+    s->rd_exp = dds_create_reader(s->participant, s->t[ECAV_T_EXPERIMENT_CONFIG], q, NULL);
+    dds_delete_qos(q);
+    q = ecav_qos(ECAV_T_EXPERIMENT_RESULT);
+    s->wr_result = dds_create_writer(s->participant, s->t[ECAV_T_EXPERIMENT_RESULT], q, NULL);
+    dds_delete_qos(q);
+    if (s->rd_cmd < 0 || s->wr_ack < 0 || s->wr_status < 0 || s->wr_tel < 0 || s->rd_exp < 0 ||
+        s->wr_result < 0) {
         snprintf(err, errlen, "DDS readers/writers: %s",
                  dds_strretcode(s->rd_cmd < 0   ? s->rd_cmd
                                 : s->wr_ack < 0 ? s->wr_ack
@@ -766,7 +910,10 @@ static int create_dds(struct svc *s, char *err, size_t errlen)
     }
     s->waitset = dds_create_waitset(s->participant);
     s->rc_cmd = dds_create_readcondition(s->rd_cmd, DDS_ANY_STATE);
-    if (s->waitset < 0 || s->rc_cmd < 0 || dds_waitset_attach(s->waitset, s->rc_cmd, 0) < 0) {
+    s->rc_exp = dds_create_readcondition(s->rd_exp, DDS_ANY_STATE);
+    if (s->waitset < 0 || s->rc_cmd < 0 || s->rc_exp < 0 ||
+        dds_waitset_attach(s->waitset, s->rc_cmd, 0) < 0 ||
+        dds_waitset_attach(s->waitset, s->rc_exp, 1) < 0) {
         snprintf(err, errlen, "DDS waitset: cannot create");
         return -EIO;
     }
@@ -893,7 +1040,20 @@ void svc_destroy(struct svc *s)
         struct valve *v = &s->valves[i];
         if (v->ops != NULL && v->be != NULL)
             v->ops->destroy(v->be); /* drives safe first */
+        exp_destroy(v->exp);
+        if (v->exp_q != NULL) {
+            struct exp_msg m;
+            while (spsc_pop(v->exp_q, &m) == 0)
+                exp_destroy(m.run);
+        }
+        if (v->ev_q != NULL) { /* runners handed back but not yet published when the DDS thread stopped */
+            struct event_msg ev;
+            while (spsc_pop(v->ev_q, &ev) == 0)
+                if (ev.type == EV_EXP_DONE || ev.type == EV_EXP_DISCARD)
+                    exp_destroy(ev.run);
+        }
         ctl_destroy(v->ctl);
+        spsc_destroy(v->exp_q);
         spsc_destroy(v->cmd_q);
         spsc_destroy(v->ev_q);
         spsc_destroy(v->tel_q);

@@ -419,14 +419,19 @@ static int be_set_bench(void *impl, const struct ecav_bench *bench)
 {
     struct sim_backend *b = impl;
 
-    if (!b || !bench || !isfinite(bench->supply_flow_lpm) || bench->supply_flow_lpm < 0.0 ||
-        bench->supply_flow_lpm > 100.0 || !isfinite(bench->supply_pressure_bar) ||
-        bench->supply_pressure_bar < 1.0 || bench->supply_pressure_bar > 250.0 ||
-        !isfinite(bench->load_opening) || bench->load_opening < 0.0 || bench->load_opening > 1.0)
+    if (!b || !bench)
         return -EINVAL;
-    b->in.pump_lpm = bench->supply_flow_lpm;
-    b->in.relief_bar = bench->supply_pressure_bar;
-    b->in.load_opening = bench->load_opening;
+    /* NaN: leave that one as it is. */
+    const double q = bench->supply_flow_lpm, p = bench->supply_pressure_bar, o = bench->load_opening;
+    if ((!isnan(q) && !(q >= 0.0 && q <= 100.0)) || (!isnan(p) && !(p >= 1.0 && p <= 250.0)) ||
+        (!isnan(o) && !(o >= 0.0 && o <= 1.0)))
+        return -EINVAL;
+    if (!isnan(q))
+        b->in.pump_lpm = q;
+    if (!isnan(p))
+        b->in.relief_bar = p;
+    if (!isnan(o))
+        b->in.load_opening = o;
     return 0;
 }
 

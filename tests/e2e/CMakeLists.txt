@@ -10,7 +10,7 @@ function(ecav_e2e name)
   set(ECAV_E2E_DOMAIN ${ECAV_E2E_DOMAIN} PARENT_SCOPE)
   ecav_add_test(NAME e2e_${name} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e_${name}.sh LABELS e2e TIMEOUT 120)
   set_tests_properties(e2e_${name} PROPERTIES ENVIRONMENT
-    "ECAVD=$<TARGET_FILE:ecavd>;ECAVCTL=$<TARGET_FILE:ecavctl>;ECAVMON=$<TARGET_FILE:ecavmon>;ECAV_RAWCMD=$<TARGET_FILE:rawcmd>;ECAV_SRC=${PROJECT_SOURCE_DIR};ECAV_DOMAIN=${ECAV_E2E_DOMAIN}")
+    "ECAVD=$<TARGET_FILE:ecavd>;ECAVCTL=$<TARGET_FILE:ecavctl>;ECAVMON=$<TARGET_FILE:ecavmon>;ECAVEXP=$<TARGET_FILE:ecavexp>;ECAV_RAWCMD=$<TARGET_FILE:rawcmd>;ECAV_SRC=${PROJECT_SOURCE_DIR};ECAV_DOMAIN=${ECAV_E2E_DOMAIN}")
 endfunction()
 
 ecav_e2e(onoff)
@@ -20,3 +20,4 @@ ecav_e2e(config)
 ecav_e2e(hw)
 ecav_e2e(multivalve)
 ecav_e2e(faults)
+ecav_e2e(experiment)

@@ -11,3 +11,6 @@ ecav_add_test(NAME unit_spsc SOURCES test_spsc.c LIBS ecav_core PkgConfig::CMOCK
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/ctl.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/ctl.cmake)
 endif()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/exp.cmake)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/exp.cmake)
+endif()

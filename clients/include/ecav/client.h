@@ -30,9 +30,9 @@
  *
  * Timeouts are in milliseconds; 0 means "check once, do not wait"; a negative timeout waits forever.
  *
- * Experiments (ecav/experiment_config, ecav/experiment_result) are meant to be added as
- * ecav_client_run_experiment() & co. on the same handle: they share the client_id, the seq counter and the
- * ack path of commands (ecavd acks an ExperimentConfig on ecav/command_ack with its client_id and seq).
+ * Experiments (ecav/experiment_config, ecav/experiment_result) run on the same handle: they share the
+ * client_id, the seq counter and the ack path of commands (ecavd acks an ExperimentConfig on ecav/command_ack
+ * with its client_id and seq). See "Experiments" below.
  */
 #ifndef ECAV_CLIENT_H
 #define ECAV_CLIENT_H
@@ -165,6 +165,50 @@ struct ecav_client_seq_tracker {
 void ecav_client_seq_init(struct ecav_client_seq_tracker *t);
 /* Returns the number of samples lost right before this one (0 normally). */
 uint64_t ecav_client_seq_update(struct ecav_client_seq_tracker *t, uint64_t seq);
+
+/* ----- Experiments ----- */
+
+/* Create the ExperimentConfig writer and the ExperimentResult reader (idempotent), plus the command writer
+ * and ack reader. Call it (and ecav_client_telemetry_subscribe, to record the run) before
+ * ecav_client_start_experiment so that nothing of the run is missed. Returns 0 or a negative errno. */
+ECAV_CLIENT_MUST_CHECK int ecav_client_experiment_open(struct ecav_client *c);
+
+/* Wait until the experiment endpoints are matched by a service: the config writer by a config reader, the
+ * result reader by a result writer and, if the handle subscribed to telemetry, the telemetry reader by a
+ * telemetry writer (so the run's first samples are not lost to discovery), then ecav_client_wait_for_service.
+ * Returns 0, -ETIMEDOUT, or a negative errno. */
+ECAV_CLIENT_MUST_CHECK int ecav_client_wait_for_experiment_service(struct ecav_client *c, int timeout_ms);
+
+/* Publish *cfg to the handle's valve and wait for its CommandAck. The library fills in cfg->valve_id,
+ * cfg->client_id and cfg->seq (one seq of the handle's counter is used up, as by a command); cfg->run_id
+ * must be set by the caller (it names the result). Returns as ecav_client_send_command does: 0 accepted,
+ * ECAV_CLIENT_REJECTED (*ret_ack holds the code and the reason naming the field), -ENOTCONN (no config
+ * reader matched), -ETIMEDOUT (no ack), -EINVAL, -EIO, -EAGAIN. ret_ack may be NULL. */
+ECAV_CLIENT_MUST_CHECK int ecav_client_start_experiment(struct ecav_client *c, ecav_ExperimentConfig *cfg,
+                                                        int timeout_ms, ecav_CommandAck *ret_ack);
+
+/* Wait up to timeout_ms for the ExperimentResult of the handle's valve with this run_id, client_id and seq
+ * (those of the config sent; results of other runs are skipped). On success *ret_result is a new sample
+ * owned by the caller: free it with ecav_client_experiment_result_free. Returns 0, -ETIMEDOUT, -EINVAL,
+ * -ENOMEM, -EIO. */
+ECAV_CLIENT_MUST_CHECK int ecav_client_wait_experiment_result(struct ecav_client *c, const char *run_id,
+                                                              uint32_t seq, int timeout_ms,
+                                                              ecav_ExperimentResult **ret_result);
+
+/* Free a result returned by ecav_client_wait_experiment_result; accepts NULL. */
+void ecav_client_experiment_result_free(ecav_ExperimentResult *r);
+
+/* Abort the valve's running experiment: CMD_STOP (coils released, the valve stays ARMED) through
+ * ecav_client_send_command, with the same returns. */
+ECAV_CLIENT_MUST_CHECK int ecav_client_abort_experiment(struct ecav_client *c, int timeout_ms,
+                                                        ecav_CommandAck *ret_ack);
+
+/* "step", "train", "pq", "freq", "drive_sweep"; "unknown". */
+const char *ecav_client_experiment_kind_name(ecav_ExperimentKind k);
+/* "COMPLETED", "ABORTED", "FAULTED"; "UNKNOWN". */
+const char *ecav_client_outcome_name(ecav_ExperimentOutcome o);
+/* "peak_ms", "reverse_peak_ms", "peak_v", "disk_rpm", "hold_v"; "unknown". */
+const char *ecav_client_drive_param_name(ecav_DriveParam p);
 
 /* ----- Names ----- */
 

@@ -47,7 +47,8 @@ struct ecav_backend_info {
     double stroke_max_mm;
 };
 
-/* Hydraulic bench conditions (thesis Figures 6.4 and 6.12): pump flow, relief setting, load needle valve. */
+/* Hydraulic bench conditions (thesis Figures 6.4 and 6.12): pump flow, relief setting, load needle valve.
+ * A NaN field means "leave as it is". */
 struct ecav_bench {
     double supply_flow_lpm;     /* fixed-displacement pump flow, 0..100 L/min (the bench's pump: 33) */
     double supply_pressure_bar; /* relief valve setting, 0..350 bar */

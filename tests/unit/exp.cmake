@@ -1,0 +1,20 @@
+# Experiment runner and response-metric unit tests (service/experiment.c, metrics.c, experiment_idl.c): one
+# executable and one ctest entry per file, label unit. Included from tests/unit/CMakeLists.txt.
+if(NOT TARGET PkgConfig::CMOCKA)
+  pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
+endif()
+
+set(_exp_dir ${CMAKE_CURRENT_LIST_DIR})
+
+# metrics: hand-computed crossings, online == batch.
+ecav_add_test(NAME unit_metrics SOURCES ${_exp_dir}/test_metrics.c
+              LIBS ecav_core PkgConfig::CMOCKA m LABELS unit TIMEOUT 30)
+# validation table over every field, planned duration, config hash.
+ecav_add_test(NAME unit_exp_validate SOURCES ${_exp_dir}/test_exp_validate.c
+              LIBS ecav_core PkgConfig::CMOCKA m LABELS unit TIMEOUT 30)
+# runner on a real controller and a test plant: sequencing, measurements, abort, fault, determinism.
+ecav_add_test(NAME unit_exp_run SOURCES ${_exp_dir}/test_exp_run.c
+              LIBS ecav_core PkgConfig::CMOCKA m LABELS unit TIMEOUT 120)
+# core <-> IDL mapping (experiment_idl.c lives in ecav_service, next to DDS).
+ecav_add_test(NAME unit_exp_idl SOURCES ${_exp_dir}/test_exp_idl.c
+              LIBS ecav_service PkgConfig::CMOCKA m LABELS unit TIMEOUT 30)
