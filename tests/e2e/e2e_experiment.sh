@@ -40,8 +40,12 @@ check "criterion is displacement for the poppet" test "$(jq -r .criterion "$WORK
 for f in config.ini telemetry.csv result.json; do
     check "run folder has $f" test -s "$WORK/out/run-e2e-train/$f"
 done
-check "the run's telemetry was recorded ($(rows "$WORK/out/run-e2e-train/telemetry.csv") samples)" \
-    test "$(rows "$WORK/out/run-e2e-train/telemetry.csv")" -gt 4000
+first=$(jq .first_sample_seq "$WORK/train.json"); lastseq=$(jq .last_sample_seq "$WORK/train.json")
+cseq=$(col "$WORK/out/run-e2e-train/telemetry.csv" seq)
+have=$(awk -F, -v c="$cseq" -v a="$first" -v b="$lastseq" 'NR>1 && $c>=a && $c<=b {n++} END{print n+0}' \
+    "$WORK/out/run-e2e-train/telemetry.csv")
+check "every sample of the run was recorded ($have of seq $first..$lastseq)" test "$have" -eq $((lastseq - first + 1))
+check "and the run is the expected length (>= 0.9 s of samples at 5 kHz, less any overruns)" test $((lastseq - first)) -gt 2000
 if command -v gnuplot >/dev/null; then check "timeline plot drawn" test -s "$WORK/out/run-e2e-train/timeline.png"; fi
 check "valve back to ARMED after the run" test "$(status_field state)" = ARMED
 
