@@ -501,7 +501,7 @@ static int make_sensor(struct hw_backend *b, const struct cfg_ctx *c, int id, en
 
 static int make_adc(struct hw_backend *b, const struct cfg_ctx *c)
 {
-    const char *sec = "hw.adc", *dev, *type_s;
+    const char *sec = "hw.adc", *dev = NULL, *type_s = NULL;
     struct hw_adc_config ac;
     unsigned long long speed;
     double def_vref;

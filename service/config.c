@@ -178,6 +178,7 @@ static const struct key_desc ctl_keys[] = {
     {"gains", "current_kp_v_per_a", K_DOUBLE, CO(gains.current_kp_v_per_a), ANY},
     {"gains", "current_full_a", K_DOUBLE, CO(gains.current_full_a), ANY},
     {"gains", "coil_r_ohm", K_DOUBLE, CO(gains.coil_r_ohm), ANY},
+    {"gains", "boost_demand_max", K_DOUBLE, CO(gains.boost_demand_max), ANY},
 };
 #undef ANY
 #undef CO

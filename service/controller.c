@@ -195,18 +195,20 @@ void ctl_config_default(enum ecav_valve_type type, struct ctl_config *ret)
     c.limits.following_error_ms = 200.0;
     c.limits.setpoint_slew_mm_s = 0.0; /* steps are part of the experiments (EXP_STEP, proportional) */
 
-    /* Position loop, in force-demand units (1 = full clutch force). See the essay for the tuning. */
-    c.gains.kp = 0.4;
-    c.gains.ki = 200.0;
-    c.gains.kd = 1.0e-3;
+    /* Position loop, in force-demand units (1 = the force at current_full_a, ~63 N on the model). Tuned on
+     * the sim/ model with tests/bench/ctl_bench.c; see the essay for the figures. */
+    c.gains.kp = 1.0;
+    c.gains.ki = 600.0;
+    c.gains.kd = 2.0e-3;
     c.gains.deadband_mm = 0.01;
-    c.gains.i_limit = 0.3;
+    c.gains.i_limit = 0.5;
     c.gains.i_zone_mm = 0.1;
     c.gains.switch_hysteresis = 0.02;
     c.gains.velocity_filter_hz = 400.0;
-    c.gains.current_kp_v_per_a = 15.0; /* ~0.3 ms current response with L ~ 4.5 mH (assumed) */
-    c.gains.current_full_a = 3.0;      /* full force near the continuous current (MR fluid saturates) */
+    c.gains.current_kp_v_per_a = 15.0; /* ~0.3 ms current response with L ~ 6 mH (the model's) */
+    c.gains.current_full_a = 3.0;      /* u = 1 at the 3 A continuous current */
     c.gains.coil_r_ohm = 4.5;          /* assumed: 12 V hold <= 3 A needs >= 4 ohm */
+    c.gains.boost_demand_max = 2.0;    /* 6 A (~95 N) for at most peak_ms while accelerating */
 
     if (type == ECAV_VALVE_SPOOL) {
         /* Sun DNDC 4/3 spool: 3.1 mm per position (Section 6.7.1), centring spring. */
@@ -214,21 +216,23 @@ void ctl_config_default(enum ecav_valve_type type, struct ctl_config *ret)
         c.limits.stroke_max_mm = 3.1;
         c.limits.position_sensor_min_mm = -4.0;
         c.limits.position_sensor_max_mm = 4.0;
-        /* Centring spring: no data in the thesis; assumed 10 N preload and 2 N/mm (of ~100 N full force). */
-        c.gains.ff_spring_preload = 0.10;
-        c.gains.ff_spring_rate_per_mm = 0.02;
-        c.gains.ff_friction = 0.12;
+        /* Centring spring: no data in the thesis; the model's 8 N preload and 3 N/mm, and 80 % of its ~12 N
+         * seal friction (full compensation chatters between the coils), in units of ~63 N. */
+        c.gains.ff_spring_preload = 0.13;
+        c.gains.ff_spring_rate_per_mm = 0.048;
+        c.gains.ff_friction = 0.16;
     } else {
         /* Poppet: 4 mm of the 5.6 mm stroke used (Section 6.5). */
         c.limits.stroke_min_mm = 0.0;
         c.limits.stroke_max_mm = 4.0;
         c.limits.position_sensor_min_mm = -0.5;
         c.limits.position_sensor_max_mm = 6.0;
-        /* Smalley wave spring 17 N at work height, ~2 N/mm assumed; seal friction ~15 N (Eq 4.25-4.28), of
-         * which 80 % is fed forward (the rest, and its pressure dependence, is left to the integral). */
-        c.gains.ff_spring_preload = 0.17;
-        c.gains.ff_spring_rate_per_mm = 0.02;
-        c.gains.ff_friction = 0.12;
+        /* Smalley wave spring 17 N at work height, ~2 N/mm assumed; seal Coulomb friction 18 N at 34.5 bar
+         * (Section 5.2.2 fit), fed forward in full (the Stribeck breakaway, the flow force and the pressure
+         * dependence are left to the integral). Units of ~63 N. */
+        c.gains.ff_spring_preload = 0.27;
+        c.gains.ff_spring_rate_per_mm = 0.032;
+        c.gains.ff_friction = 0.28;
     }
     *ret = c;
 }
@@ -326,7 +330,14 @@ int ctl_config_validate(const struct ctl_config *cfg, char *err, size_t errlen)
     r = ctl_drive_validate(&cfg->drive, &cfg->limits, err, errlen);
     if (r < 0)
         return r;
-    return gains_validate(&cfg->gains, err, errlen);
+    r = gains_validate(&cfg->gains, err, errlen);
+    if (r < 0)
+        return r;
+    /* The boost current the loop may ask for stays below the peak over-current trip (1, no boost, is always
+     * allowed). */
+    CHECK("gains.boost_demand_max", cfg->gains.boost_demand_max, 1.0,
+          fmax(1.0, fmin(10.0, cfg->limits.coil_a_peak_max / cfg->gains.current_full_a)), "");
+    return 0;
 }
 
 /* ----- lifecycle ----- */
@@ -813,9 +824,10 @@ static double position_demand(struct ctl *c, double x, int64_t dt_ns)
     /* Friction feedforward, ramped in over one deadband width (at least 1 um) outside the deadband. */
     fric = g->ff_friction * clampd(e_db / fmax(db, 1e-3), -1.0, 1.0);
 
-    /* The demand the coil that would carry it can deliver: 1, or the hold level once the boost is used. */
+    /* The demand the coil that would carry it can deliver: boost_demand_max, or the hold level once the boost
+     * is used. */
     coil = c->active_coil >= 0 ? c->active_coil : (e >= 0.0 ? ECAV_COIL_OPEN : ECAV_COIL_CLOSE);
-    cap = 1.0;
+    cap = g->boost_demand_max;
     if (c->coil[coil].boost_ns >= ms_to_ns(c->cfg.drive.peak_ms))
         cap = fmin(1.0, c->cfg.drive.hold_v / (g->coil_r_ohm * g->current_full_a));
 
@@ -851,8 +863,10 @@ static void position_drive(struct ctl *c, double u, const double *coil_a)
 
     for (int i = 0; i < ECAV_NCOILS; i++) {
         struct coil_seq *s = &c->coil[i];
-        double demand = i == c->active_coil ? clampd((i == ECAV_COIL_OPEN ? 1.0 : -1.0) * u, 0.0, 1.0) : 0.0;
-        double vmax = s->boost_ns >= peak_ns ? d->hold_v : d->peak_v;
+        int boosting = s->boost_ns < peak_ns;
+        double umax = boosting ? g->boost_demand_max : 1.0;
+        double demand = i == c->active_coil ? clampd((i == ECAV_COIL_OPEN ? 1.0 : -1.0) * u, 0.0, umax) : 0.0;
+        double vmax = boosting ? d->peak_v : d->hold_v;
         double v;
 
         s->phase = PH_PROP;

@@ -11,8 +11,8 @@ check "state FAULT after expiry" wait_until 5 state_is FAULT
 faults=$(status_field faults)
 check "fault bit COMMAND_EXPIRED (1) set (faults=$faults)" test $((faults & 1)) -eq 1
 check "fault reason mentions valid_for" grep -qi "valid_for\|expired" <<<"$(status_field fault_reason)"
-check "open refused while FAULT" bash -c '! "$0" --domain '"$ECAV_DOMAIN"' --valve-id v1 open 2>/dev/null' "$ECAVCTL"
-check "arm refused while FAULT (reset first)" bash -c '! "$0" --domain '"$ECAV_DOMAIN"' --valve-id v1 arm 2>/dev/null' "$ECAVCTL"
+check "open refused while FAULT" bash -c '! "$0" --domain '"$ECAV_DOMAIN"' --valve-id v1 --timeout 10000 open 2>/dev/null' "$ECAVCTL"
+check "arm refused while FAULT (reset first)" bash -c '! "$0" --domain '"$ECAV_DOMAIN"' --valve-id v1 --timeout 10000 arm 2>/dev/null' "$ECAVCTL"
 check "reset accepted" ctl reset
 check "state DISARMED after reset" test "$(status_field state)" = DISARMED
 check "the spring closed the poppet (position <= 0.05 mm)" wait_until 5 last_is "$WORK/tel.csv" position_mm "<=" 0.05

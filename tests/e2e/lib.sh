@@ -30,14 +30,17 @@ finish() {
     exit $?
 }
 
-ctl() { "$ECAVCTL" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --timeout 5000 "$@"; }
+ctl() { "$ECAVCTL" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --timeout 10000 "$@"; }
 
 # start_daemon [ecavd args...]: start ecavd in the background and wait until it answers status.
 # The loop-overrun fault (a wake-up more than overrun_fault_ms late) is set to 1 s here: CI machines are shared
-# and not real-time, and these tests are not about timing (a test that is sets it again after this).
+# and not real-time, and these tests are not about timing (a test that is sets it again after this). As root
+# the loop runs SCHED_FIFO, as on the rig, so a loaded machine does not starve the control loop.
+RT_ARGS=()
+[ "$(id -u)" -eq 0 ] && RT_ARGS=(--set loop.sched_fifo=true --set loop.priority=60)
 start_daemon() {
-    "$ECAVD" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --set loop.overrun_fault_ms=1000 "$@" \
-        >"$WORK/ecavd.log" 2>&1 &
+    "$ECAVD" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --set loop.overrun_fault_ms=1000 "${RT_ARGS[@]}" \
+        "$@" >"$WORK/ecavd.log" 2>&1 &
     DAEMON_PID=$!
     for _ in $(seq 1 100); do
         if ctl --timeout 500 status >/dev/null 2>&1; then return 0; fi

@@ -49,3 +49,4 @@ target_compile_definitions(test_sim_regression PRIVATE
 foreach(case regression_poppet regression_spool)
   ecav_add_test(NAME sim_${case} COMMAND test_sim_regression ${case} LABELS sim TIMEOUT 60)
 endforeach()
+include(${CMAKE_CURRENT_SOURCE_DIR}/ctl_sim.cmake)

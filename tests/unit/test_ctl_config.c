@@ -32,9 +32,19 @@ static void relax_peak_v(struct ctl_config *c)
     c->drive.peak_v = 1.0;
     c->drive.hold_v = 0.0;
 }
-static void relax_cont(struct ctl_config *c)
+static void relax_cont_boost(struct ctl_config *c)
 {
     c->limits.coil_a_cont_max = 0.1;
+    c->gains.boost_demand_max = 1.0;
+}
+static void relax_boost(struct ctl_config *c)
+{
+    c->gains.boost_demand_max = 1.0;
+}
+static void relax_boost_range(struct ctl_config *c)
+{
+    c->limits.coil_a_peak_max = 50.0;
+    c->gains.current_full_a = 5.0;
 }
 static void relax_rpm(struct ctl_config *c)
 {
@@ -64,7 +74,7 @@ static const struct field_case fields[] = {
     {"drive.reverse_peak_ms", F(drive.reverse_peak_ms), 0.0, 50.0, "ms", NULL},
     {"drive.disk_rpm", F(drive.disk_rpm), 0.0, 1200.0, "rpm", NULL},
     {"limits.bridge_v_max", F(limits.bridge_v_max), 1.0, 55.0, "V", relax_peak_v},
-    {"limits.coil_a_peak_max", F(limits.coil_a_peak_max), 0.1, 50.0, "A", relax_cont},
+    {"limits.coil_a_peak_max", F(limits.coil_a_peak_max), 0.1, 50.0, "A", relax_cont_boost},
     {"limits.coil_a_cont_max", F(limits.coil_a_cont_max), 0.1, 15.0, "A", NULL},
     {"limits.coil_a_cont_ms", F(limits.coil_a_cont_ms), 0.1, 10000.0, "ms", NULL},
     {"limits.disk_rpm_max", F(limits.disk_rpm_max), 0.0, 1200.0, "rpm", relax_rpm},
@@ -88,6 +98,11 @@ static const struct field_case fields[] = {
     {"gains.ff_friction", F(gains.ff_friction), 0.0, 1.0, "", NULL},
     {"gains.switch_hysteresis", F(gains.switch_hysteresis), 0.0, 0.5, "", NULL},
     {"gains.velocity_filter_hz", F(gains.velocity_filter_hz), 1.0, 5000.0, "Hz", NULL},
+    {"gains.i_zone_mm", F(gains.i_zone_mm), 0.0, 30.0, "mm", NULL},
+    {"gains.current_kp_v_per_a", F(gains.current_kp_v_per_a), 0.0, 1000.0, "V/A", NULL},
+    {"gains.current_full_a", F(gains.current_full_a), 0.01, 50.0, "A", relax_boost},
+    {"gains.coil_r_ohm", F(gains.coil_r_ohm), 0.1, 1000.0, "ohm", NULL},
+    {"gains.boost_demand_max", F(gains.boost_demand_max), 1.0, 10.0, "", relax_boost_range},
 };
 
 static double *field(struct ctl_config *cfg, size_t off)
@@ -188,6 +203,14 @@ static void test_messages(void **state)
     cfg.limits.coil_a_cont_max = 20.0;
     assert_int_equal(ctl_config_validate(&cfg, err, sizeof(err)), -EINVAL);
     assert_string_equal(err, "limits.coil_a_cont_max: 20 outside [0.1, 15] A");
+
+    /* The boost current may not reach the peak trip: 15 A / 3 A. */
+    ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+    cfg.gains.boost_demand_max = 6.0;
+    assert_int_equal(ctl_config_validate(&cfg, err, sizeof(err)), -EINVAL);
+    assert_string_equal(err, "gains.boost_demand_max: 6 outside [1, 5]");
+    cfg.gains.boost_demand_max = 5.0;
+    assert_int_equal(ctl_config_validate(&cfg, err, sizeof(err)), 0);
 
     ctl_config_default(ECAV_VALVE_POPPET, &cfg);
     cfg.drive.hold_v = 60.0;

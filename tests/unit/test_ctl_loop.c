@@ -9,9 +9,12 @@
  *   - Coulomb friction 15 N with stiction (O-ring seals, thesis Eq 4.25-4.28);
  *   - each coil: R = 4.5 ohm, L = 4.5 mH (1 ms L/R lag, the "first-order lag for the magnetics"), driven with
  *     the average bridge voltage polarity * duty * supply_v;
- *   - clutch force 100 N * min(1, |i| / 3 A) per coil, open coil +x, close coil -x (|B| matters, not the sign
- *     of the current; the MR yield stress saturates, so full force is reached near the 3 A continuous
- *     current; slip is always in the coil's direction since the actuator is far slower than the disk rim);
+ *   - clutch force 100 N * tanh(|i| / 4.3 A) per coil, open coil +x, close coil -x (|B| matters, not the
+ *     sign of the current; slip is always in the coil's direction since the actuator is far slower than the
+ *     disk rim). This is the force-current curve of the sim/ valve model (B = 1.35 T tanh(i / 7 A) through
+ *     the MRF-132DG yield stress, two 18 mm faces): 42 N at 2 A, 60 N at the 3 A continuous current, 88 N at
+ *     6 A, 100 N only near the 12 A peak; the first version of this plant had 100 N already at 3 A, which
+ *     overstated the force per amp by 1.6x at the holding currents;
  *   - inelastic end stops: poppet 0 (seat) and 4.0 mm, spool +-6.5 mm;
  *   - laser reading = x + deterministic +-0.2 um noise; coil current sense = i.
  * Integrated with 10 us substeps (exact exponential for the coil current).
@@ -49,7 +52,7 @@ static void plant_init(struct plant *p, enum ecav_valve_type type, double x0_mm)
     p->k = 2000.0;
     p->fc = 15.0;
     p->fmax = 100.0;
-    p->i_sat = 3.0;
+    p->i_sat = 4.3;
     p->r = 4.5;
     p->l = 4.5e-3;
     p->xmin = type == ECAV_VALVE_POPPET ? 0.0 : -6.5e-3;
@@ -84,8 +87,8 @@ static void plant_advance(struct plant *p, const struct ecav_drive *d, int64_t d
 
             p->i[c] = iss + (p->i[c] - iss) * decay;
         }
-        fa = p->fmax * fmin(1.0, fabs(p->i[ECAV_COIL_OPEN]) / p->i_sat) -
-             p->fmax * fmin(1.0, fabs(p->i[ECAV_COIL_CLOSE]) / p->i_sat);
+        fa = p->fmax * tanh(fabs(p->i[ECAV_COIL_OPEN]) / p->i_sat) -
+             p->fmax * tanh(fabs(p->i[ECAV_COIL_CLOSE]) / p->i_sat);
         f = fa + plant_spring(p);
         if (p->v == 0.0) {
             if (fabs(f) <= p->fc)
@@ -372,7 +375,7 @@ static void test_poppet_robust(void **state)
     closed_loop("poppet 25 N 0.2 kg", &cfg, &pm, 200000, poppet_seg, 5, &acc);
 }
 
-/* Without the current loop (no usable current sense): voltage mode needs about twice the damping. */
+/* Without the current loop (no usable current sense): voltage mode needs softer gains (see the essay). */
 static void test_poppet_voltage_mode(void **state)
 {
     static const struct accept acc = {40.0, 10.0, 0.02, 4};
@@ -381,11 +384,21 @@ static void test_poppet_voltage_mode(void **state)
 
     ctl_config_default(ECAV_VALVE_POPPET, &cfg);
     cfg.gains.current_kp_v_per_a = 0.0;
-    cfg.gains.kd = 2.0e-3;
+    /* Voltage-mode gains (header essay): without current feedback a coil is not driven down actively, so
+     * it lingers L/R after its demand drops; half the proportional and integral gain, 1.5x kd, a narrower
+     * integral zone and a wider coil-switch hysteresis keep the coils from trading the valve back and forth.
+     */
+    cfg.gains.kp *= 0.5;
+    cfg.gains.kd *= 1.5;
+    cfg.gains.ki *= 0.5;
+    cfg.gains.i_zone_mm *= 0.5;
+    cfg.gains.switch_hysteresis = 0.06;
     closed_loop("poppet voltage mode", &cfg, NULL, 200000, poppet_seg, 5, &acc);
 }
 
-/* The loop must actually be doing the work: with the gains zeroed the same steps are not reached. */
+/* The loop must actually be doing the work: with the gains zeroed the same steps are not reached. The
+ * friction term is zeroed too: ff_friction * sign(e) is error feedback (a relay on e), and with the tuned
+ * value it alone would drag the valve to the setpoint; what is left is the pure spring feedforward. */
 static void test_loop_is_needed(void **state)
 {
     struct ctl_config cfg;
@@ -399,7 +412,7 @@ static void test_loop_is_needed(void **state)
     (void)state;
 
     ctl_config_default(ECAV_VALVE_POPPET, &cfg);
-    cfg.gains.kp = cfg.gains.ki = cfg.gains.kd = 0.0;
+    cfg.gains.kp = cfg.gains.ki = cfg.gains.kd = cfg.gains.ff_friction = 0.0;
     cfg.limits.following_error_ms = 10000.0;
     cfg.limits.position_stuck_ms = 0.0;
     assert_int_equal(ctl_create(&cfg, &c), 0);

@@ -32,7 +32,10 @@
  *   poppet's wave spring (17 N at work height) closes it onto its seat; the spool's centring spring returns
  *   it to the centre, blocking all ports. Seal friction (15-25 N) and the cores' remanence can hold the
  *   valve where it is (thesis 6.5.1 and 6.7.1: the valve stays put after the coil signal ends), so "coils
- *   off" does not guarantee "closed"; the reverse peak is what clears the remanence.
+ *   off" does not guarantee "closed"; the reverse peak is what clears the remanence. On the sim/ model the
+ *   closing forces win at 34.5 bar (21 N spring + ~5 N flow force at 2 mm against a 21.5 N breakaway): every
+ *   fault and STOP there ends on the seat (tests/sim/test_ctl_sim.c); with the as-built friction, or at a
+ *   higher supply pressure, it need not.
  *
  * Stopping: release pulse or straight off
  *   A normal stop (STOP, DISARM, ctl_experiment_end, and the old coil on OPEN <-> CLOSE) gives every coil
@@ -51,7 +54,8 @@
  *   current and kick the valve towards that coil's end. It gets the current loop's own release instead:
  *   reverse voltage kc * i until the current is within the sense noise (at most reverse_peak_ms), then
  *   off (voltage mode: off at once). The remanence left after that is small, and the spring then returns
- *   the valve (tested on the test plant: STOP at 2 mm, no rise, back on the seat).
+ *   the valve (tested on the test plant: STOP at 2 mm, no rise, back on the seat; and on the sim/ model,
+ *   tests/sim/test_ctl_sim.c: 3 periods of release, on the seat 9 ms after STOP).
  *   Faults and ESTOP go to 0 in the same step, with no pulse: a fault may be an over-current, a shorted coil
  *   or a bad bridge, and the contract is that a fault never drives the bridge again. ESTOP also commands
  *   supply_v = 0 and disk_rpm = 0 (the disk is the actuator's energy source; stopped, no remanence can move
@@ -92,7 +96,8 @@
  * Proportional mode (SET_POSITION): control structure
  *   The clutch transmits a force F ~ tau_y(|B|) * area in the direction set by which coil is energised
  *   (open coil +x, close coil -x); the sign of the coil current does not matter. The loop computes one
- *   signed force demand u (1 = full clutch force, reached near current_full_a) and maps it onto the coils:
+ *   signed force demand u (1 = the clutch force at current_full_a, the continuous current; up to
+ *   boost_demand_max during a boost) and maps it onto the coils:
  *       e    = setpoint - x;  e_db = e shrunk by deadband_mm (0 inside the deadband: no correction)
  *       ff   = spring feedforward. Poppet: ff_spring_preload + ff_spring_rate_per_mm * (setpoint -
  *              stroke_min); at the seat (setpoint = stroke_min) none, and the integral is cleared
@@ -108,19 +113,23 @@
  *   velocity_filter_hz); the derivative acts on the measurement, so setpoint steps do not kick the drive.
  *   Coil choice: u > +switch_hysteresis selects the open coil, u < -switch_hysteresis the close coil; in
  *   between the previous choice is kept, so demands near zero do not chatter between the coils.
- *   Current inner loop (sensors.coil_a): the chosen coil's reference is i_ref = min(|u|, 1) * current_full_a,
- *   the other coil's is 0, and the bridge voltage is v = coil_r_ohm * i_ref + current_kp_v_per_a *
- *   (i_ref - i), i.e. polarity sign(v), duty |v| / peak_v. A coil whose demand drops (the released coil, or
+ *   Current inner loop (sensors.coil_a): the chosen coil's reference is i_ref = min(|u|, u_max) *
+ *   current_full_a, with u_max = boost_demand_max while the coil's boost budget lasts (below) and 1 once it
+ *   is used up; the other coil's is 0, and the bridge voltage is v = coil_r_ohm * i_ref + current_kp_v_per_a
+ *   * (i_ref - i), i.e. polarity sign(v), duty |v| / peak_v. A coil whose demand drops (the released coil, or
  *   the chosen one when braking) thus gets reverse voltage until its current is down to the reference: the
  *   same fast demagnetisation the reverse peak gives, but ending at i = 0 instead of building a reverse
  *   current (which would clutch again, |B| matters). Reverse voltage stops once i is within 5 % of
  *   current_full_a (sense noise), and a released coil is never driven forward. This is what makes braking
- *   fast: without it, a coil driven at full supply holds far more current than the saturated fluid needs
- *   and keeps clutching for L/R * ln(i / i_sat) after its demand is gone. current_kp_v_per_a = 0 gives
- *   voltage mode (v = R * i_ref, no current feedback) for a rig without usable current sense; it needs
- *   about twice the damping (kd 2e-3).
+ *   fast: without it, a coil driven at full supply holds far more current than the saturated fluid needs and
+ *   keeps clutching for L/R * ln(i / i_sat) after its demand is gone. current_kp_v_per_a = 0 gives voltage
+ *   mode (v = R * i_ref, no current feedback) for a rig without usable current sense; it needs softer gains
+ *   (see the tuning below).
  *   Boost budget: |v| may exceed hold_v for at most peak_ms at a time, as a peak would; then it is capped
- *   at hold_v, and the budget recovers at 1/30 of real time while at or below it. The long-run average is
+ *   at hold_v (and the demand at 1), and the budget recovers at 1/30 of real time while at or below it. The
+ *   boost is what the peak of peak-and-hold is for: a current above the continuous one (boost_demand_max *
+ *   current_full_a, 6 A by default, well under the 12 A the 55 V peak could drive and the 15 A trip) while
+ *   the valve accelerates, bounded in time so the 3 A continuous rating holds. The long-run average is
  *   thus <= hold_v + (peak_v - hold_v) / 31 (13.4 V: <= 3 A into 4.5 ohm) even if the current sense fails,
  *   and the loop never trips its own continuous over-current supervision.
  *   There is no reverse pulse when the loop swaps coils: a full reverse pulse clutches in the old direction
@@ -128,25 +137,54 @@
  *   integral absorbs the remanence. Entering position mode from OPEN/CLOSE hands both coils to the loop.
  *
  * Tuning rationale (defaults, ctl_config_default)
- *   Units: u = 1 is full clutch force. With tau_y saturating near 50 kPa at 1.24 T, the ~100 N of Section
- *   5.1.1.1 is taken at about the 3 A continuous current (current_full_a = 3 A, coil_r_ohm = 4.5 ohm: both
- *   assumed; 12 V hold <= 3 A needs >= 4 ohm). So 0.01 of u is ~1 N: ff_spring_preload 0.17 (17 N wave
- *   spring), ff_spring_rate_per_mm 0.02 (assumed 2 N/mm), ff_friction 0.12 (80 % of the ~15 N seal friction;
- *   full compensation limit-cycles when the friction is lower than assumed). kp = 0.4 /mm (40 N/mm: the
- *   30 N friction band is crossed within 0.75 mm), kd = 1e-3 s/mm, ki = 200 /(mm s) within i_zone 0.1 mm,
- *   i_limit 0.3 (30 N), deadband 10 um (stops friction hunting; the LK-G82 resolves far less),
- *   switch_hysteresis 0.02, velocity filter 400 Hz (the laser's 2 kHz bandwidth, noise), current loop
- *   15 V/A (~0.3 ms current response with L ~ 4.5 mH, well inside 2 L / dt = 45 V/A at 5 kHz).
- *   These were tuned on the TEST PLANT of tests/unit/test_ctl_loop.c (0.15 kg, 17 N + 2 N/mm spring, 15 N
- *   Coulomb friction, 4.5 ohm / 4.5 mH coils, 100 N saturating at 3 A), not on the valve model: there the
- *   poppet and spool steps rise (10-90 %) in ~3 ms and settle within 2 % in 5-15 ms, overshoot < 5 %, and
- *   with 25 N friction and 0.2 kg they still settle within ~35 ms. They must be re-tuned on the sim/ model
- *   (flow forces, Stribeck friction, real coil L(i) and saturation) and then on the rig.
- *   Limits: stroke 0..4 mm poppet (of 5.6 mm), -3.1..3.1 mm spool (positions 1 and 3 are 3.1 mm
- *   each side of centre, Section 6.7.1); position sensor
- *   -0.5..6 mm / -7..7 mm; 15 A peak (55 V into ~4.5 ohm is ~12 A); 3 A for 200 ms continuous; 100 bar
- *   supply (the poppet runs at 34.5 bar); following error 1 mm for 200 ms; stuck 100 ms; peak_ms_max 50 ms;
- *   no setpoint slew limit by default (proportional steps are experiments).
+ *   Tuned on the sim/ valve model (CVODE, Chapter 4), through the sim backend as the service runs it:
+ *   tests/bench/ctl_bench.c (ecav-ctl-bench) measures, tests/sim/test_ctl_sim.c holds the figures with a
+ *   margin. The first tuning (on the test plant) assumed 100 N at 3 A; the model gives much less force per
+ *   amp at the holding currents: B = 1.35 T tanh(i / 7 A) through the MRF-132DG yield stress on two 18 mm
+ *   faces is 42 N at 2 A, 63 N at 3 A, 95 N at 6 A, 100 N only near 12 A. With current_full_a = 3 A (u = 1 is
+ *   the continuous current) one drive unit is therefore ~63 N, and every feedforward is in those units.
+ *   Poppet: ff_spring_preload 0.27 (17 N wave spring), ff_spring_rate_per_mm 0.032 (2 N/mm), ff_friction 0.28
+ *   (18 N: the 14.08 N + 0.1122 N/bar seal Coulomb friction at 34.5 bar, fully compensated; at 80 % the 2 mm
+ *   step settles in 11.0 ms instead of 9.6; the flow force, ~5 N closing at 2 mm once the supply has dropped,
+ *   and the Stribeck breakaway (x 1.2) are left to the integral). Spool: 0.13 (8 N centring preload), 0.048
+ *   (3 N/mm), 0.16 (80 % of ~12 N: full compensation chatters between the coils). kp = 1 /mm (63 N/mm), kd =
+ *   2e-3 s/mm, ki = 600 /(mm s) within i_zone 0.1 mm, i_limit 0.5 (the spread of flow force and friction),
+ *   boost_demand_max 2 (6 A for at most peak_ms: 95 N while accelerating), deadband 10 um (5 um gains 10 um
+ *   of resolution on the model but hunts on the test plant; 3 um limit-cycles on the model),
+ *   switch_hysteresis 0.02, velocity filter 400 Hz, current loop 15 V/A (~0.3 ms current response with L = 6
+ *   mH, inside 2 L / dt = 60 V/A at 5 kHz).
+ *   Figures on the model (ecav-ctl-bench, 5 kHz; 2 % settling; noise 0.5 um, quantisation 0.47 um):
+ *       poppet 0 -> 2 mm: rise 3.7 ms, settling 9.6 ms, overshoot 1.4 %  (the issue's goal: < 15 ms, < 10 %)
+ *       poppet 2 -> 4 mm (onto the stop): rise 2.6 ms, settling 7.8 ms;  4 -> 1 mm: 3.3 / 11.4 ms, 2.5 %
+ *       spool 0 -> +2 mm: rise 2.5 ms, settling 13.6 ms, 1.2 %;  +2 -> -2 mm: 4.5 / 17.6 ms, 0.5 %
+ *       10 kHz loop, poppet 0 -> 2 mm: the same 9.6 ms
+ *       poppet 1 mm sine around 2 mm, 5 / 10 / 20 / 50 Hz: gain 1.01 / 1.02 / 1.05 / 1.00, phase lag
+ *       1 / 2 / 10 / 33 deg
+ *       resolution (a step and back, held within half the step): 20 um poppet, 50 um spool
+ *   Thesis comparison: Parker VCD 3.5 ms step, MOOG D633 < 12 ms: the rise is comparable, the settling lies
+ *   between the two.
+ *   What limits it, measured on the 0 -> 2 mm step: the clutch delivers 95 N at the 6 A boost after 0.8 ms
+ *   (55 V into L/R = 1.3 ms, plus the 0.2 ms flux lag) against 21 N spring, 18-22 N seal friction and up to
+ *   34 N flow force at 0.4 mm (the supply still at 33 bar); the valve reaches 0.52 m/s (the disk rim at 300
+ *   rpm is 0.79 m/s), so 10-90 % takes 3.7 ms. Braking is by dropping the current (friction, spring and flow
+ *   force stop it in ~3 ms), and the settling is set by the last 0.1 mm: the valve sticks on the Stribeck
+ *   breakaway (21.5 N vs 17.9 N sliding) and the clutch force can change only as fast as the current (~1 ms),
+ *   so the approach is two or three stick-slip moves of ~2 ms each. Without the boost (demand <= 1, 63 N) the
+ *   rise is 6.5 ms and the settling 10.0 ms: the boost buys the rise, the friction sets the settling. At the
+ *   continuous 3 A the holding force (63 N) leaves ~20 N for friction and flow force at 4 mm. The loop rate
+ *   is not a limit (10 kHz gives the same figures).
+ *   Voltage mode (current_kp_v_per_a = 0): no active release, so a coil's current lingers L/R after its
+ *   demand drops; use kp 0.5, kd 3e-3, ki 300, i_zone 0.05 mm, switch_hysteresis 0.06 (tested on the test
+ *   plant: settling <= 17 ms, <= 4 coil changes per step).
+ *   The TEST PLANT of tests/unit/test_ctl_loop.c (0.15 kg, 17 N + 2 N/mm spring, 15 N Coulomb friction, 4.5
+ *   ohm / 4.5 mH coils, 100 N tanh(i / 4.3 A): the model's force curve) checks the structure and the safety
+ *   behaviour: there the poppet and spool steps settle within 2 % in 2-10 ms, overshoot < 10 %, and with 25 N
+ *   friction and 0.2 kg within 9 ms. All of this must be re-tuned on the rig (real friction, remanence,
+ *   L(i)), where the as-built poppet has 20 % more seal friction and a 230 N s/m misalignment drag.
+ *   Limits: stroke 0..4 mm poppet (of 5.6 mm), -3.1..3.1 mm spool (positions 1 and 3 are 3.1 mm each side of
+ *   centre, Section 6.7.1); position sensor -0.5..6 mm / -4..4 mm; 15 A peak (55 V into ~4.5 ohm is ~12 A); 3
+ *   A for 200 ms continuous; 100 bar supply (the poppet runs at 34.5 bar); following error 1 mm for 200 ms;
+ *   stuck 100 ms; peak_ms_max 50 ms; no setpoint slew limit by default (proportional steps are experiments).
  */
 #ifndef ECAV_CONTROLLER_H
 #define ECAV_CONTROLLER_H
@@ -212,7 +250,7 @@ struct ctl_position_gains {
                          * hold the valve against its spring; on the seat or at the spool centre no coil is
                          * driven) */
     double i_limit;     /* anti-windup clamp of the integral term (drive units, 0..1) */
-    /* Added with the design (see the essay). Drive units: 1 = full clutch force (current_full_a). */
+    /* Added with the design (see the essay). Drive units: 1 = the clutch force at current_full_a. */
     double ff_spring_preload;     /* spring preload feedforward (drive units, 0..1) */
     double ff_spring_rate_per_mm; /* spring rate feedforward (drive units per mm) */
     double ff_friction;           /* Coulomb friction feedforward in the direction of the error (0..1) */
@@ -220,8 +258,10 @@ struct ctl_position_gains {
     double velocity_filter_hz;    /* cut-off of the velocity estimate's low-pass */
     double i_zone_mm;             /* the integral only acts within this error (no windup during a step) */
     double current_kp_v_per_a; /* current inner loop gain; 0: voltage mode (steady voltage for the current) */
-    double current_full_a;     /* coil current for |u| = 1 (full clutch force) */
+    double current_full_a;     /* coil current for |u| = 1 (the continuous current) */
     double coil_r_ohm;         /* coil + line resistance, for the voltage feedforward R * i_ref */
+    double boost_demand_max;   /* |u| (current boost_demand_max * current_full_a) allowed while the boost
+                                * budget lasts, 1..10; 1: no current above current_full_a */
 };
 
 struct ctl_config {
