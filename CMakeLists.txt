@@ -34,3 +34,6 @@ if(ECAV_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# Install rules, CMake package files (find_package(ecav)), pkg-config file and the Debian package (cpack -G DEB).
+include(cmake/Packaging.cmake)

@@ -46,6 +46,8 @@ static int errno_of(dds_return_t rc)
         return -ENOMEM;
     case DDS_RETCODE_TIMEOUT:
         return -EAGAIN;
+    case DDS_RETCODE_NOT_ALLOWED_BY_SECURITY:
+        return -EACCES; /* DDS Security: this identity's permissions do not allow it */
     default:
         return -EIO;
     }

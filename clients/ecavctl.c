@@ -572,6 +572,12 @@ static int run_command(struct ecav_client *c, const struct args *a)
         fprintf(stderr, PROG ": ecavd for valve '%s' went away before '%s' could be sent\n", a->valve_id,
                 v->name);
         return EXIT_NO_SERVICE;
+    case -EACCES:
+        fprintf(stderr,
+                PROG ": not allowed to send '%s': this identity's DDS Security permissions do not grant "
+                     "writing ecav/command (an observer identity?)\n",
+                v->name);
+        return EXIT_LOCAL;
     default:
         fprintf(stderr, PROG ": sending '%s' failed: %s\n", v->name, strerror(-r));
         return EXIT_LOCAL;

@@ -10,8 +10,10 @@ PKGS=(
   libjansson-dev                                           # JSON output of the clients
   libcmocka-dev                                            # unit-test framework
   libsystemd-dev                                           # sd_notify: readiness and watchdog under systemd
-  gnuplot-nox                                              # plots of simulated and recorded runs
-  jq iproute2 procps                                       # test scripts: JSON, network namespaces, ps
+  gnuplot-nox                                              # plots of simulated and recorded runs  jq iproute2 procps                                       # test scripts: JSON, network namespaces, ps
+  nftables                                                 # impaired-link test where tc netem is missing
+  openssl                                                  # DDS Security test PKI
+  dpkg-dev                                                 # cpack -G DEB computes Depends with dpkg-shlibdeps
 )
 missing=()
 for p in "${PKGS[@]}"; do

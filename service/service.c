@@ -426,10 +426,18 @@ static void *loop_main(void *arg)
             apply_injection(s);
         for (size_t i = 0; i < s->nvalves; i++)
             valve_tick(s, &s->valves[i], t, dt, loop_faults, late_reason);
-        atomic_fetch_add_explicit(&s->loop_count, 1, memory_order_relaxed);
-
-        if (stop_at >= 0 && t >= stop_at)
-            break;
+        atomic_fetch_add_explicit(
+            &s->loop_count, 1,
+            memory_order_relaxed); /* Stop once shutdown_ms has passed and every valve has finished its
+                                    * release (mode SAFE), so the last sample shows the coils off even after a
+                                    * stall; at most 1 s more. */
+        if (stop_at >= 0 && t >= stop_at) {
+            bool all_safe = true;
+            for (size_t i = 0; i < s->nvalves; i++)
+                all_safe &= s->valves[i].last.mode == CTL_MODE_SAFE;
+            if (all_safe || t >= stop_at + 1000000000)
+                break;
+        }
     }
     for (size_t i = 0; i < s->nvalves; i++)
         s->valves[i].ops->safe(s->valves[i].be);

@@ -72,7 +72,12 @@ stop_monitor() {
 # col FILE NAME: column number of NAME in the CSV header.
 col() { head -1 "$1" | tr ',' '\n' | grep -nx "$2" | cut -d: -f1; }
 # last FILE NAME: value of NAME in the last sample.
-last() { local c; c=$(col "$1" "$2"); tail -1 "$1" | cut -d, -f"$c"; }
+# (the last complete line: the recorder may be writing the next one)
+last() {
+    local c; c=$(col "$1" "$2")
+    if [ "$(tail -c1 "$1" | od -An -c | tr -d ' ')" = '\n' ]; then tail -n1 "$1"; else tail -n2 "$1" | head -n1; fi |
+        cut -d, -f"$c"
+}
 # max/min FILE NAME [FROM_ROW]: extreme of a column (rows counted after the header).
 colmax() { local c; c=$(col "$1" "$2"); awk -F, -v c="$c" -v from="${3:-1}" 'NR>1 && NR-1>=from {if(m==""||$c>m)m=$c} END{print m}' "$1"; }
 colmin() { local c; c=$(col "$1" "$2"); awk -F, -v c="$c" -v from="${3:-1}" 'NR>1 && NR-1>=from {if(m==""||$c<m)m=$c} END{print m}' "$1"; }

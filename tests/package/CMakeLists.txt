@@ -1,0 +1,17 @@
+# Packaging test (label package): cpack -G DEB from this build, unpacked into a scratch root with dpkg -x;
+# the unpacked programs run, the package's Depends cover the libraries they link, and a lab program builds
+# against the unpacked find_package(ecav) files and pkg-config file. Needs cmake/Packaging.cmake included.
+ecav_add_test(NAME package_deb COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package_deb.sh LABELS package
+              TIMEOUT 300)
+set_tests_properties(package_deb PROPERTIES ENVIRONMENT
+  "ECAV_SRC=${PROJECT_SOURCE_DIR};ECAV_BUILD=${PROJECT_BINARY_DIR};ECAV_VERSION=${PROJECT_VERSION};ECAV_C_COMPILER=${CMAKE_C_COMPILER}"
+  # cpack installs from the whole build tree: run alone, never beside a build of the same tree
+  RUN_SERIAL TRUE)
+
+# The systemd unit (Type=notify, exposure score) and ecavd's notify/watchdog messages on a stand-in socket.
+add_executable(notifysock notifysock.c)
+ecav_target_defaults(notifysock)
+ecav_add_test(NAME package_systemd COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/systemd_unit.sh LABELS package
+              TIMEOUT 60)
+set_tests_properties(package_systemd PROPERTIES ENVIRONMENT
+  "ECAVD=$<TARGET_FILE:ecavd>;ECAV_NOTIFYSOCK=$<TARGET_FILE:notifysock>;ECAV_SRC=${PROJECT_SOURCE_DIR};ECAV_DOMAIN=211")
