@@ -15,7 +15,8 @@
 /* Loaned samples taken per dds_take / dds_read call. */
 #define TAKE_BATCH 32
 /* Most Status instances ecav_client_list_valves looks at. */
-#define LIST_MAX 256
+#define LIST_MAX  256
+#define RESEND_MS 1000 /* resend a command whose ack has not come after this long (same seq) */
 
 struct ecav_client {
     char valve_id[ECAV_CLIENT_VALVE_ID_MAX + 1];
@@ -429,12 +430,15 @@ int ecav_client_send_command(struct ecav_client *c, ecav_CommandKind kind, doubl
     cmd.kind = kind;
     cmd.position_mm = position_mm;
     cmd.valid_for_ms = valid_for_ms;
-
     int64_t deadline = deadline_of(timeout_ms);
     dds_return_t rc = dds_write(c->command_writer, &cmd);
     if (rc < 0)
         return errno_of(rc);
 
+    /* No ack within RESEND_MS: write the same command (same seq) again. ecavd applies a seq once and answers
+     * a repeat with the ack it already gave, so this is safe; it covers a sample lost to a discovery race
+     * (the service's reader not yet matched to this new writer) on a lossy link. */
+    int64_t resend_at = mono_ns() + (int64_t)RESEND_MS * 1000000;
     for (;;) {
         if ((err = take_acks(c, cmd.seq, &ack)) < 0)
             return err;
@@ -443,10 +447,16 @@ int ecav_client_send_command(struct ecav_client *c, ecav_CommandKind kind, doubl
                 *ret_ack = ack;
             return ack.code == 0 ? 0 : ECAV_CLIENT_REJECTED;
         }
-        if ((err = wait_until(c->ws_ack, deadline)) < 0)
+        int64_t until = resend_at < deadline ? resend_at : deadline;
+        if ((err = wait_until(c->ws_ack, until)) < 0)
             return err;
-        if (err == 0)
+        if (err == 0 && until == deadline)
             return -ETIMEDOUT;
+        if (mono_ns() >= resend_at) {
+            if ((rc = dds_write(c->command_writer, &cmd)) < 0)
+                return errno_of(rc);
+            resend_at = mono_ns() + (int64_t)RESEND_MS * 1000000;
+        }
     }
 }
 

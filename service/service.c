@@ -121,6 +121,11 @@ struct client_seq {
     char id[65];
     uint32_t last_seq;
     int64_t last_ns;
+    /* The last ack written to this client, replayed when the same seq arrives again (a client's resend). */
+    bool acked;
+    uint32_t ack_seq;
+    int32_t ack_code;
+    char ack_reason[161];
 };
 
 struct svc {
@@ -455,6 +460,14 @@ static struct valve *find_valve(struct svc *s, const char *id)
     return NULL;
 }
 
+static struct client_seq *find_client(struct svc *s, const char *client_id)
+{
+    for (size_t i = 0; i < MAX_CLIENTS; i++)
+        if (s->clients[i].id[0] != '\0' && strcmp(s->clients[i].id, client_id) == 0)
+            return &s->clients[i];
+    return NULL;
+}
+
 static void write_ack(struct svc *s, const char *valve_id, const char *client_id, uint32_t seq, int32_t code,
                       const char *reason)
 {
@@ -468,12 +481,20 @@ static void write_ack(struct svc *s, const char *valve_id, const char *client_id
     dds_return_t rc = dds_write(s->wr_ack, &ack);
     if (rc < 0)
         fprintf(stderr, "ecavd: writing ack for %s seq %u: %s\n", client_id, seq, dds_strretcode(rc));
+    struct client_seq *cs = find_client(s, client_id);
+    if (cs != NULL && cs->last_seq == seq) {
+        cs->acked = true;
+        cs->ack_seq = seq;
+        cs->ack_code = code;
+        snprintf(cs->ack_reason, sizeof(cs->ack_reason), "%s", reason);
+    }
 }
 
-/* Per-client seq must increase: a replayed or reordered command is refused (it is never applied twice).
- * Returns 0, or -EINVAL with the reason written. */
-static int check_seq(struct svc *s, const char *client_id, uint32_t seq, int64_t wall, char *reason,
-                     size_t len)
+/* Per-client seq must increase: a reordered or older command is refused, and a command is never applied
+ * twice. Returns 0 (new: apply it), 1 (the last seq again: a resend, answered with the same ack or, while the
+ * first copy is still being applied, not at all), or -EINVAL with the reason written. */
+static int check_seq(struct svc *s, const char *valve_id, const char *client_id, uint32_t seq, int64_t wall,
+                     char *reason, size_t len)
 {
     struct client_seq *slot = NULL, *oldest = &s->clients[0];
     for (size_t i = 0; i < MAX_CLIENTS; i++) {
@@ -487,7 +508,13 @@ static int check_seq(struct svc *s, const char *client_id, uint32_t seq, int64_t
         if (c->id[0] == '\0' || c->last_ns < oldest->last_ns)
             oldest = c;
     }
-    if (slot != NULL && seq <= slot->last_seq) {
+    if (slot != NULL && seq == slot->last_seq) {
+        slot->last_ns = wall;
+        if (slot->acked && slot->ack_seq == seq)
+            write_ack(s, valve_id, client_id, seq, slot->ack_code, slot->ack_reason);
+        return 1;
+    }
+    if (slot != NULL && seq < slot->last_seq) {
         snprintf(reason, len,
                  "seq: %u not above %u, the last seq of client_id '%.40s' (replayed or out of order)", seq,
                  slot->last_seq, client_id);
@@ -495,6 +522,7 @@ static int check_seq(struct svc *s, const char *client_id, uint32_t seq, int64_t
     }
     if (slot == NULL) {
         slot = oldest; /* new client, or the least recently heard one is forgotten */
+        memset(slot, 0, sizeof(*slot));
         snprintf(slot->id, sizeof(slot->id), "%s", client_id);
     }
     slot->last_seq = seq;
@@ -527,10 +555,11 @@ static void take_commands(struct svc *s)
                           "client_id: empty (1..64 characters identifying the sender)");
                 continue;
             }
-            if (check_seq(s, c->client_id, c->seq, wall, reason, sizeof(reason)) < 0) {
+            int sq = check_seq(s, c->valve_id, c->client_id, c->seq, wall, reason, sizeof(reason));
+            if (sq < 0)
                 write_ack(s, c->valve_id, c->client_id, c->seq, -EINVAL, reason);
+            if (sq != 0)
                 continue;
-            }
             struct cmd_msg m;
             memset(&m, 0, sizeof(m));
             m.cmd.kind = (enum ctl_cmd_kind)c->kind;
@@ -571,7 +600,12 @@ static void take_experiments(struct svc *s)
         if (c->client_id[0] == '\0') {
             code = -EINVAL;
             snprintf(reason, sizeof(reason), "client_id: empty (1..64 characters identifying the sender)");
-        } else if ((code = check_seq(s, c->client_id, c->seq, wall, reason, sizeof(reason))) < 0) {
+        } else if ((code = check_seq(s, c->valve_id, c->client_id, c->seq, wall, reason, sizeof(reason))) !=
+                   0) {
+            if (code > 0) { /* a resend of a config already taken: answered (or being answered) already */
+                dds_return_loan(s->rd_exp, &ptr, n);
+                continue;
+            }
         } else if ((code = exp_config_from_idl(c, &ec, reason, sizeof(reason))) < 0 ||
                    (code = exp_config_validate(&ec, &v->cc, reason, sizeof(reason))) < 0) {
         } else if (exp_config_needs_bench(&ec) && v->ops->set_bench == NULL) {

@@ -28,7 +28,13 @@ for k in 8 -1 2147483647; do
 done
 expect_code -22 "client_id" v1 "" 9 0 0 0
 expect_code 0 "^0 ?$" v1 t1 10 $SET_POSITION 1.0 0
-expect_code -22 "seq: 10 not above 10" v1 t1 10 $SET_POSITION 1.0 0
+# The same seq again is a client's resend: answered with the same ack, never applied a second time. t3
+# opens, t4 closes, then t3's open arrives again: the valve must stay in CLOSE.
+OPEN=2 CLOSE=3
+expect_code 0 "^0 ?$" v1 t3 5 $OPEN 0 0
+expect_code 0 "^0 ?$" v1 t4 1 $CLOSE 0 0
+expect_code 0 "^0 ?$" v1 t3 5 $OPEN 0 0
+check "the resent open was answered but not applied (mode $(status_field mode))" test "$(status_field mode)" = CLOSE
 expect_code -22 "seq: 7 not above 10.*replayed or out of order" v1 t1 7 $SET_POSITION 1.0 0
 expect_code 0 "^0 ?$" v1 t2 1 $SET_POSITION 1.0 0
 out=$(raw v2 t1 11 0 0 0 2>&1); rc=$?
