@@ -72,6 +72,8 @@ void ecav_config_default(struct ecav_config *cfg)
     cfg->priority = 80;
     cfg->cpu = -1;
     cfg->mlockall = false;
+    cfg->cpu_dma_latency_us = -1;
+    cfg->dds_priority = 0;
     cfg->overrun_fault_ms = 10.0;
 }
 
@@ -134,6 +136,8 @@ static const struct key_desc service_keys[] = {
     {"loop", "priority", K_INT, OFF(priority), 1, 99, ""},
     {"loop", "cpu", K_INT, OFF(cpu), -1, 1023, ""},
     {"loop", "mlockall", K_BOOL, OFF(mlockall), 0, 0, ""},
+    {"loop", "cpu_dma_latency_us", K_INT, OFF(cpu_dma_latency_us), -1, 100000, "us"},
+    {"service", "dds_priority", K_INT, OFF(dds_priority), 0, 98, ""},
     {"loop", "overrun_fault_ms", K_DOUBLE, OFF(overrun_fault_ms), 0.5, 10000, "ms"},
 };
 #undef OFF

@@ -9,7 +9,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <fcntl.h>
 #include <sys/mman.h>
+#include <unistd.h>
 #include <time.h>
 
 #include <dds/dds.h>
@@ -47,7 +49,8 @@ _Static_assert((int)CTL_MODE_SAFE == (int)ecav_MODE_SAFE && (int)CTL_MODE_RELEAS
 #define LAT_BINS         10000 /* wake-up latency histogram: 1 us bins, last bin is ">= 9999 us" */
 #define DDS_POLL_NS      DDS_MSECS(1)
 #define FLUSH_AGE_NS     5000000 /* publish a partial telemetry batch once its oldest sample is this old */
-#define MAX_CLIENTS      256     /* commanders whose last seq is remembered (replay / reordering check) */
+#define THREAD_STACK     (512 * 1024)
+#define MAX_CLIENTS      256 /* commanders whose last seq is remembered (replay / reordering check) */
 #define CLIENT_FORGET_NS (60LL * 1000000000) /* a client silent this long is forgotten */
 
 /* DDS thread -> loop: one command to apply. */
@@ -138,8 +141,8 @@ struct svc {
     dds_entity_t participant, t[ECAV_T_COUNT];
     dds_entity_t rd_cmd, wr_ack, wr_status, wr_tel, waitset, rc_cmd;
     dds_entity_t rd_exp, wr_result, rc_exp;
-
     pthread_t loop_thread, dds_thread;
+    int dma_fd; /* /dev/cpu_dma_latency held open while running, or -1 */
     bool loop_started, dds_started;
     _Atomic int stop_req;        /* set by svc_stop */
     _Atomic int loop_done;       /* loop has driven everything safe and exited */
@@ -970,6 +973,7 @@ int svc_create(const struct ecav_config *cfg, struct svc **ret, char *err, size_
         return -ENOMEM;
     }
     s->cfg = *cfg;
+    s->dma_fd = -1;
     s->period_ns = (int64_t)llround(1e9 / cfg->rate_hz);
     s->nvalves = ecav_config_nvalves(cfg);
     int rc = 0;
@@ -1010,8 +1014,25 @@ int svc_start(struct svc *s, char *err, size_t errlen)
                  strerror(-rc));
         return rc;
     }
+    if (s->cfg.cpu_dma_latency_us >= 0) {
+        /* Keep the CPUs out of deep idle states while the loop runs (as cyclictest does): the wake-up
+         * latency of an idle core is otherwise the exit latency of its idle state. */
+        s->dma_fd = open("/dev/cpu_dma_latency", O_WRONLY | O_CLOEXEC);
+        int32_t v = s->cfg.cpu_dma_latency_us;
+        if (s->dma_fd < 0 || write(s->dma_fd, &v, sizeof(v)) != (ssize_t)sizeof(v)) {
+            rc = -errno;
+            snprintf(err, errlen, "[loop] cpu_dma_latency_us: cannot hold /dev/cpu_dma_latency: %s",
+                     strerror(-rc));
+            if (s->dma_fd >= 0)
+                close(s->dma_fd);
+            s->dma_fd = -1;
+            return rc;
+        }
+    }
     pthread_attr_t attr;
     pthread_attr_init(&attr);
+    /* Small stacks: with mlockall every thread's stack is locked whole (8 MB by default). */
+    pthread_attr_setstacksize(&attr, THREAD_STACK);
     if (s->cfg.sched_fifo) {
         struct sched_param sp = {.sched_priority = s->cfg.priority};
         pthread_attr_setinheritsched(&attr, PTHREAD_EXPLICIT_SCHED);
@@ -1034,9 +1055,20 @@ int svc_start(struct svc *s, char *err, size_t errlen)
     }
     s->loop_started = true;
     pthread_setname_np(s->loop_thread, "ecavd-loop");
-    rc = pthread_create(&s->dds_thread, NULL, dds_main, s);
+    pthread_attr_init(&attr);
+    pthread_attr_setstacksize(&attr, THREAD_STACK);
+    if (s->cfg.dds_priority > 0) {
+        struct sched_param sp = {.sched_priority = s->cfg.dds_priority};
+        pthread_attr_setinheritsched(&attr, PTHREAD_EXPLICIT_SCHED);
+        pthread_attr_setschedpolicy(&attr, SCHED_FIFO);
+        pthread_attr_setschedparam(&attr, &sp);
+    }
+    rc = pthread_create(&s->dds_thread, &attr, dds_main, s);
+    pthread_attr_destroy(&attr);
     if (rc != 0) {
-        snprintf(err, errlen, "cannot start the DDS thread: %s", strerror(rc));
+        snprintf(err, errlen, "cannot start the DDS thread%s: %s",
+                 s->cfg.dds_priority > 0 ? " with SCHED_FIFO (needs root or CAP_SYS_NICE / LimitRTPRIO)" : "",
+                 strerror(rc));
         svc_stop(s);
         pthread_join(s->loop_thread, NULL);
         s->loop_started = false;
@@ -1102,5 +1134,7 @@ void svc_destroy(struct svc *s)
     }
     if (s->participant > 0)
         dds_delete(s->participant);
+    if (s->dma_fd >= 0)
+        close(s->dma_fd);
     free(s);
 }

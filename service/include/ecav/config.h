@@ -46,7 +46,9 @@ struct ecav_config {
     int32_t priority; /* SCHED_FIFO priority 1..99 */
     int32_t cpu;      /* CPU to pin the loop thread to, -1 none */
     bool mlockall;
-    double overrun_fault_ms; /* a wake-up later than this after its deadline -> FAULT_LOOP_OVERRUN */
+    int32_t cpu_dma_latency_us; /* hold /dev/cpu_dma_latency at this while running, -1 leave alone */
+    int32_t dds_priority;       /* SCHED_FIFO priority of the DDS thread, 0 = SCHED_OTHER */
+    double overrun_fault_ms;    /* a wake-up later than this after its deadline -> FAULT_LOOP_OVERRUN */
     /* Everything else, in file order: controller sections and backend sections. */
     struct ecav_kv kv[ECAV_CONFIG_MAX_KV];
     size_t nkv;
