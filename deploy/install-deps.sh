@@ -12,8 +12,8 @@ PKGS=(
   libsystemd-dev                                           # sd_notify: readiness and watchdog under systemd
   gnuplot-nox                                              # plots of simulated and recorded runs  jq iproute2 procps                                       # test scripts: JSON, network namespaces, ps
   nftables                                                 # impaired-link test where tc netem is missing
-  openssl                                                  # DDS Security test PKI
-  dpkg-dev                                                 # cpack -G DEB computes Depends with dpkg-shlibdeps
+  openssl                                                  # DDS Security test PKI  dpkg-dev                                                 # cpack -G DEB computes Depends with dpkg-shlibdeps
+  rt-tests                                                 # cyclictest, the benchmark's latency reference
 )
 missing=()
 for p in "${PKGS[@]}"; do
