@@ -1033,7 +1033,9 @@ int svc_start(struct svc *s, char *err, size_t errlen)
     pthread_attr_init(&attr);
     /* Small stacks: with mlockall every thread's stack is locked whole (8 MB by default). */
     pthread_attr_setstacksize(&attr, THREAD_STACK);
-    if (s->cfg.sched_fifo) {
+    /* A free-running simulation never sleeps: at SCHED_FIFO it would starve everything else on its core,
+     * and its time is simulated anyway, so it runs SCHED_OTHER whatever [loop] sched_fifo says. */
+    if (s->cfg.sched_fifo && !s->free_running) {
         struct sched_param sp = {.sched_priority = s->cfg.priority};
         pthread_attr_setinheritsched(&attr, PTHREAD_EXPLICIT_SCHED);
         pthread_attr_setschedpolicy(&attr, SCHED_FIFO);
