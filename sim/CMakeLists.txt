@@ -15,7 +15,7 @@ target_link_libraries(ecav_sim
 set_target_properties(ecav_sim PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(ecav::sim ALIAS ecav_sim)
 
-add_executable(ecav-sim ecav_sim_main.c)
+add_executable(ecav-sim ecav_sim_main.c tool_run.c tool_sweep.c tool_plot.c tool_pq.c)
 ecav_target_defaults(ecav-sim)
 target_link_libraries(ecav-sim PRIVATE ecav_sim m)
 install(TARGETS ecav-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

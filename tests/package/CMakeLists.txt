@@ -1,12 +1,16 @@
 # Packaging test (label package): cpack -G DEB from this build, unpacked into a scratch root with dpkg -x;
 # the unpacked programs run, the package's Depends cover the libraries they link, and a lab program builds
 # against the unpacked find_package(ecav) files and pkg-config file. Needs cmake/Packaging.cmake included.
-ecav_add_test(NAME package_deb COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package_deb.sh LABELS package
-              TIMEOUT 300)
-set_tests_properties(package_deb PROPERTIES ENVIRONMENT
-  "ECAV_SRC=${PROJECT_SOURCE_DIR};ECAV_BUILD=${PROJECT_BINARY_DIR};ECAV_VERSION=${PROJECT_VERSION};ECAV_C_COMPILER=${CMAKE_C_COMPILER}"
-  # cpack installs from the whole build tree: run alone, never beside a build of the same tree
-  RUN_SERIAL TRUE)
+# A sanitizer build is not packaged: its static libraries need the sanitizer runtime in every program that
+# links them (the lab program below would not link), and nobody ships one.
+if(NOT ECAV_SANITIZE)
+  ecav_add_test(NAME package_deb COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package_deb.sh LABELS package
+                TIMEOUT 300)
+  set_tests_properties(package_deb PROPERTIES ENVIRONMENT
+    "ECAV_SRC=${PROJECT_SOURCE_DIR};ECAV_BUILD=${PROJECT_BINARY_DIR};ECAV_VERSION=${PROJECT_VERSION};ECAV_C_COMPILER=${CMAKE_C_COMPILER}"
+    # cpack installs from the whole build tree: run alone, never beside a build of the same tree
+    RUN_SERIAL TRUE)
+endif()
 
 # The systemd unit (Type=notify, exposure score) and ecavd's notify/watchdog messages on a stand-in socket.
 add_executable(notifysock notifysock.c)
