@@ -14,6 +14,7 @@ PKGS=(
   nftables                                                 # impaired-link test where tc netem is missing
   openssl                                                  # DDS Security test PKI  dpkg-dev                                                 # cpack -G DEB computes Depends with dpkg-shlibdeps
   rt-tests                                                 # cyclictest, the benchmark's latency reference
+  valgrind clang                                           # memcheck of ecavd; libFuzzer builds of the fuzz targets
 )
 missing=()
 for p in "${PKGS[@]}"; do

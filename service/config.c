@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/stat.h>
 
 int ecav_parse_double(const char *s, double *ret)
 {
@@ -464,6 +465,7 @@ struct parse_ctx {
     char *err;
     size_t errlen;
     int rc;
+    int nul_line; /* first line holding a NUL byte (the parser would see that line cut short), 0 none */
     /* Keys seen in the core sections, to refuse duplicates. */
     char seen[64][96];
     size_t nseen;
@@ -472,10 +474,19 @@ struct parse_ctx {
 static char *read_line(char *str, int num, void *stream)
 {
     struct parse_ctx *pc = stream;
-    char *r = fgets(str, num, pc->f);
-    if (r != NULL)
-        pc->line++;
-    return r;
+    int n = 0, ch;
+    while (n < num - 1 && (ch = getc(pc->f)) != EOF) {
+        if (ch == '\0' && pc->nul_line == 0)
+            pc->nul_line = pc->line + 1;
+        str[n++] = (char)ch;
+        if (ch == '\n')
+            break;
+    }
+    if (n == 0)
+        return NULL;
+    str[n] = '\0';
+    pc->line++;
+    return str;
 }
 
 static int on_line(void *user, const char *section, const char *name, const char *value)
@@ -524,9 +535,26 @@ int ecav_config_load(struct ecav_config *cfg, const char *path, char *err, size_
         snprintf(err, errlen, "%s: cannot open config file: %s", path, strerror(e));
         return -e;
     }
+    struct stat st;
+    if (fstat(fileno(f), &st) != 0 || !S_ISREG(st.st_mode)) {
+        int e = S_ISDIR(st.st_mode) ? EISDIR : EINVAL;
+        snprintf(err, errlen, "%s: cannot open config file: %s", path,
+                 e == EISDIR ? strerror(e) : "not a regular file");
+        fclose(f);
+        return -e;
+    }
     struct parse_ctx pc = {.f = f, .cfg = cfg, .err = err, .errlen = errlen, .rc = 0};
     int r = ini_parse_stream(read_line, &pc, on_line, &pc);
+    int read_err = ferror(f);
     fclose(f);
+    if (read_err) {
+        snprintf(err, errlen, "%s: cannot read config file", path);
+        return -EIO;
+    }
+    if (pc.rc == 0 && pc.nul_line > 0) {
+        snprintf(err, errlen, "%s:%d: NUL byte: not a text file", path, pc.nul_line);
+        return -EINVAL;
+    }
     if (pc.rc != 0)
         return pc.rc;
     if (r > 0) {

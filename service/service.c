@@ -226,7 +226,10 @@ static void apply_commands(struct valve *v)
 {
     struct cmd_msg m;
     struct event_msg ev;
-    while (spsc_pop(v->cmd_q, &m) == 0) {
+    /* Every command popped here must get its ack event: take one only while the event queue has room for its
+     * ack and for this tick's status event. The rest wait in cmd_q; when that fills, the DDS thread answers
+     * -EBUSY itself, so no command ever goes without exactly one ack. */
+    while (spsc_capacity(v->ev_q) - spsc_count(v->ev_q) >= 2 && spsc_pop(v->cmd_q, &m) == 0) {
         memset(&ev, 0, sizeof(ev));
         ev.type = EV_ACK;
         ev.seq = m.cmd.seq;

@@ -53,7 +53,15 @@ struct sim_backend {
     /* position sensor model */
     double noise_mm, lsb_mm;
     uint64_t rng;
+    /* coil plausibility: how long each coil has been driven without its current following */
+    int64_t open_ns[SIM_NCOILS];
 };
+
+/* An open coil: at least COIL_OPEN_MIN_V applied and less than COIL_OPEN_MAX_A flowing for COIL_OPEN_NS
+ * (20 L/R time constants of the 4.5 mH / 4.5 ohm coil: a healthy one carries > 0.4 A long before). */
+#define COIL_OPEN_MIN_V 2.0
+#define COIL_OPEN_MAX_A 0.05
+#define COIL_OPEN_NS    20000000
 
 static void set_err(char *err, size_t errlen, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 
@@ -374,6 +382,9 @@ static int be_read(void *impl, struct ecav_sensors *ret)
     ret->disk_rpm = o.disk_rpm;
     ret->temperature_c = 43.0; /* oil held at 42-44 C on the bench (6.1) */
     ret->faults = 0;
+    for (int k = 0; k < SIM_NCOILS; k++)
+        if (b->open_ns[k] >= COIL_OPEN_NS)
+            ret->faults |= ECAV_FAULT_COIL;
     return 0;
 }
 
@@ -412,6 +423,17 @@ static int be_tick(void *impl, int64_t dt_ns)
     rc = sim_step(b->sim, &b->in, (double)dt_ns * 1e-9);
     if (rc == -EIO)
         b->failed = 1;
+    if (rc == 0) {
+        struct sim_outputs o;
+        sim_get_outputs(b->sim, &o);
+        for (int k = 0; k < SIM_NCOILS; k++) {
+            double v = (double)b->in.coil_polarity[k] * b->in.coil_duty[k] * b->in.supply_v;
+            if (fabs(v) >= COIL_OPEN_MIN_V && fabs(o.coil_a[k]) < COIL_OPEN_MAX_A)
+                b->open_ns[k] += dt_ns;
+            else
+                b->open_ns[k] = 0;
+        }
+    }
     return rc;
 }
 

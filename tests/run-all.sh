@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up and run every test that CI runs: install packages, check formatting, then build and run the suite
-# twice: with -Werror, and with AddressSanitizer + UndefinedBehaviorSanitizer. Soak and benchmark labels are
-# left out (run them with ctest -L soak / -L bench).
+# twice: with -Werror (plus ecavd under valgrind memcheck), and with AddressSanitizer +
+# UndefinedBehaviorSanitizer. Soak and benchmark labels are left out (run them with ctest -L soak / -L bench).
 #   tests/run-all.sh            everything
 #   tests/run-all.sh --fast     one build (-Werror) only, no sanitizer pass
 set -euo pipefail
@@ -21,19 +21,18 @@ if [ "$bad" != "0" ]; then
   exit 1
 fi
 
-run_suite() { # run_suite BUILD_DIR [cmake args...]
-  local dir=$1; shift
+run_suite() { # run_suite BUILD_DIR EXCLUDED_LABELS [cmake args...]
+  local dir=$1 exclude=$2; shift 2
   echo "== build $dir $*"
   cmake -S "$ROOT" -B "$dir" -DECAV_WERROR=ON "$@" >"$dir.configure.log" 2>&1 || { cat "$dir.configure.log"; exit 1; }
   cmake --build "$dir" -j"$JOBS"
-  echo "== test $dir"
-  ctest --test-dir "$dir" -LE 'soak|bench' -j"$JOBS" --output-on-failure --timeout 300
+  echo "== test $dir"  ctest --test-dir "$dir" -LE "$exclude" -j"$JOBS" --output-on-failure --timeout 300
 }
 
 mkdir -p build
-run_suite build/ci -DCMAKE_BUILD_TYPE=RelWithDebInfo
+# The plain build also runs ecavd under valgrind memcheck (label valgrind); the sanitizer build cannot.
+run_suite build/ci 'soak|bench' -DCMAKE_BUILD_TYPE=RelWithDebInfo
 if [ $FAST -eq 0 ]; then
-  export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-  run_suite build/asan -DCMAKE_BUILD_TYPE=Debug -DECAV_SANITIZE=address,undefined
+  export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1  run_suite build/asan 'soak|bench|valgrind' -DCMAKE_BUILD_TYPE=Debug -DECAV_SANITIZE=address,undefined
 fi
 echo "== all tests passed"

@@ -268,16 +268,15 @@ static void ctl_sim_fault_coil_short(void **state)
     run_fault("coil_short", 0.0, NAN, ECAV_FAULT_OVERCURRENT_PEAK, 5.0, "overcurrent_peak");
 }
 
-/* A broken open coil while it holds 2 mm: no current, no field, the spring closes the valve. The sim backend
- * does not raise FAULT_COIL (current vs drive is the backend's judgement, and the simulated one makes none),
- * so the controller catches it by the following error: 1 mm off for longer than following_error_ms (200
- * ms). This is the slowest detection path; a backend FAULT_COIL check would catch it in a few ms. */
+/* A broken open coil while it holds 2 mm: no current, no field. The sim backend raises FAULT_COIL when a coil
+ * driven with >= 2 V carries < 50 mA for 20 ms (current vs drive), well before the following error (1 mm for
+ * 200 ms) would. */
 static void ctl_sim_fault_coil_open(void **state)
 {
     double t;
     (void)state;
-    t = run_fault("coil_open", 0.0, NAN, ECAV_FAULT_FOLLOWING_ERROR, 300.0, "following_error");
-    assert_true(t > 200.0 && t < 250.0);
+    t = run_fault("coil_open", 0.0, NAN, ECAV_FAULT_COIL, 300.0, "coil");
+    assert_true(t >= 20.0 && t < 40.0);
 }
 
 /* STOP from position mode at 2 mm: the loop's current-terminated release (no full reverse peak), then what

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# ecavd killed with SIGKILL while the valve is open: it restarts DISARMED with coils off; while it is down
+# ecavctl reports "no service" and exits 3 within its --timeout instead of hanging; a command written while it
+# was down (a raw Command, volatile QoS) is not acted on when it returns: nothing applied (Status.last_seq 0,
+# TelemetrySample.applied_seq 0) and the valve does not move.
+. "$ECAV_SRC/tests/fault/lib_fault.sh"
+
+ARGS=(--set sim.valve=poppet)
+start_daemon "${ARGS[@]}" || exit 1
+check "arm" ctl arm
+check "open" ctl open
+check "status says OPEN" wait_until 3 test "$(status_field mode)" = OPEN
+kill -KILL "$DAEMON_PID"; wait "$DAEMON_PID" 2>/dev/null; DAEMON_PID=""
+
+# No service: ecavctl must give up within its timeout with exit 3 and say so.
+t0=$(date +%s%N)
+out=$("$ECAVCTL" --domain "$ECAV_DOMAIN" --valve-id v1 --timeout 1500 status 2>&1); rc=$?
+ms=$(( ($(date +%s%N) - t0) / 1000000 ))
+check "ecavctl status without a service exits 3 (got $rc)" test $rc -eq 3
+check "... within its 1500 ms timeout (+1 s for DDS start-up; took $ms ms)" test $ms -le 2500
+check "... and says no service answered: $out" grep -qi "no .*answer\|no service\|not answer" <<<"$out"
+t0=$(date +%s%N)
+out=$("$ECAVCTL" --domain "$ECAV_DOMAIN" --valve-id v1 --timeout 1500 open 2>&1); rc=$?
+ms=$(( ($(date +%s%N) - t0) / 1000000 ))
+check "ecavctl open without a service exits 3 (got $rc) in $ms ms: $out" bash -c "test $rc -eq 3 && test $ms -le 2500"
+
+# Commands written while the service is down (ARM then OPEN, by a writer that stays alive and matches the
+# new service when it starts): volatile QoS means the new service never sees them.
+bg_start GPID "$FAULTCMD" ghost "$ECAV_DOMAIN" v1 ghost 6 >"$WORK/ghost.out" 2>&1
+wait_until 5 grep -q written "$WORK/ghost.out" || fail "the ghost commands were written: $(cat "$WORK/ghost.out")"
+start_daemon "${ARGS[@]}" || exit 1
+start_monitor "$WORK/tel.csv"
+bg_wait "$GPID" 15; grc=$?
+check "the commands written while the service was down got no ack (exit $grc: $(tail -1 "$WORK/ghost.out"))" \
+    test $grc -eq 0
+sleep 1
+s=$(status_json)
+check "restarted DISARMED ($(jfield "$s" state))" test "$(jfield "$s" state)" = DISARMED
+check "mode SAFE ($(jfield "$s" mode))" test "$(jfield "$s" mode)" = SAFE
+check "Status.last_seq 0: nothing applied (got $(jfield "$s" last_seq), client '$(jfield "$s" last_client_id)')" \
+    test "$(jfield "$s" last_seq)" = 0
+check "no sample has an applied seq (max applied_seq $(colmax "$WORK/tel.csv" applied_seq))" \
+    test "$(colmax "$WORK/tel.csv" applied_seq)" = 0
+check "coils never driven after the restart (max |open v| $(colmax "$WORK/tel.csv" coil_open_v))" \
+    fcmp "$(colmax "$WORK/tel.csv" coil_open_v)" "==" 0
+check "the valve stayed on its seat (max position $(colmax "$WORK/tel.csv" position_mm) mm)" \
+    fcmp "$(colmax "$WORK/tel.csv" position_mm)" "<=" 0.05
+check "the restarted service takes new commands: arm" ctl arm
+check "ecavd exits 0 on SIGTERM" stop_daemon
+stop_monitor
+finish

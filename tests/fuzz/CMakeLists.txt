@@ -1,0 +1,59 @@
+# Fuzz targets (label fuzz). Each target is one LLVMFuzzerTestOneInput over a parser or the controller:
+#   fuzz_config  ecavd's config file (ecav_config_load) and --set lines (ecav_config_set)
+#   fuzz_params  the simulator's parameter files (sim_params_load, sim_params_set, write/load round trip)
+#   fuzz_ctl     ctl_create / ctl_command / ctl_step with arbitrary configs, commands and sensor readings
+# ECAV_FUZZ=ON (clang): libFuzzer + ASan + UBSan; the code under test is compiled into each target with
+# coverage instrumentation, and ctest runs each for 20 s (fuzz_<target>). ECAV_FUZZ=OFF (gcc CI): each target is
+# a plain program that replays its committed corpus tests/fuzz/corpus/<target>/ (fuzz_<target>_replay).
+option(ECAV_FUZZ "Build the fuzz targets with libFuzzer (clang); OFF: corpus replay programs" OFF)
+set(ECAV_FUZZ_SECONDS 20 CACHE STRING "Length of each ctest libFuzzer run (ECAV_FUZZ=ON), seconds")
+
+# ecav_fuzz_target(NAME LIBS...): the target, its ctest entry.
+function(ecav_fuzz_target name)
+  set(corpus ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
+  if(ECAV_FUZZ)
+    if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
+      message(FATAL_ERROR "ECAV_FUZZ=ON needs clang (CC=clang), not ${CMAKE_C_COMPILER_ID}")
+    endif()
+    # Compile the sources of the libraries under test into the target, instrumented: the libraries themselves
+    # stay uninstrumented for everything else in this build tree.
+    set(srcs fuzz_${name}.c fuzz_util.c)
+    set(deps "")
+    foreach(lib ${ARGN})
+      get_target_property(lib_srcs ${lib} SOURCES)
+      get_target_property(lib_dir ${lib} SOURCE_DIR)
+      foreach(s ${lib_srcs})
+        list(APPEND srcs ${lib_dir}/${s})
+      endforeach()
+      get_target_property(lib_links ${lib} LINK_LIBRARIES)
+      if(lib_links)
+        list(APPEND deps ${lib_links})
+      endif()
+      get_target_property(lib_incs ${lib} INCLUDE_DIRECTORIES)
+      list(APPEND incs ${lib_incs})
+    endforeach()
+    add_executable(fuzz_${name} ${srcs})
+    target_include_directories(fuzz_${name} PRIVATE ${incs})
+    target_link_libraries(fuzz_${name} PRIVATE ${deps})
+    ecav_target_defaults(fuzz_${name})
+    target_compile_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+                                                -fno-omit-frame-pointer -g)
+    target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+    set(work ${CMAKE_CURRENT_BINARY_DIR}/work-${name})
+    file(MAKE_DIRECTORY ${work}/corpus ${work}/artifacts)
+    # The first corpus directory is libFuzzer's output (in the build tree); the committed seeds are read only.
+    ecav_add_test(NAME fuzz_${name}
+                  COMMAND $<TARGET_FILE:fuzz_${name}> -max_total_time=${ECAV_FUZZ_SECONDS} -rss_limit_mb=1024
+                          -timeout=10 -print_final_stats=1 -artifact_prefix=${work}/artifacts/ ${work}/corpus ${corpus}
+                  LABELS fuzz TIMEOUT 120)
+  else()
+    add_executable(fuzz_${name} fuzz_${name}.c fuzz_util.c replay_main.c)
+    ecav_target_defaults(fuzz_${name})
+    target_link_libraries(fuzz_${name} PRIVATE ${ARGN})
+    ecav_add_test(NAME fuzz_${name}_replay COMMAND $<TARGET_FILE:fuzz_${name}> ${corpus} LABELS fuzz TIMEOUT 60)
+  endif()
+endfunction()
+
+ecav_fuzz_target(config ecav_core)
+ecav_fuzz_target(params ecav_sim)
+ecav_fuzz_target(ctl ecav_core)
