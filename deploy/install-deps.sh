@@ -10,9 +10,11 @@ PKGS=(
   libjansson-dev                                           # JSON output of the clients
   libcmocka-dev                                            # unit-test framework
   libsystemd-dev                                           # sd_notify: readiness and watchdog under systemd
-  gnuplot-nox                                              # plots of simulated and recorded runs  jq iproute2 procps                                       # test scripts: JSON, network namespaces, ps
+  gnuplot-nox                                              # plots of simulated and recorded runs
+  jq iproute2 procps                                       # test scripts: JSON, network namespaces, ps
   nftables                                                 # impaired-link test where tc netem is missing
-  openssl                                                  # DDS Security test PKI  dpkg-dev                                                 # cpack -G DEB computes Depends with dpkg-shlibdeps
+  openssl                                                  # DDS Security test PKI
+  dpkg-dev                                                 # cpack -G DEB computes Depends with dpkg-shlibdeps
   rt-tests                                                 # cyclictest, the benchmark's latency reference
   valgrind clang                                           # memcheck of ecavd; libFuzzer builds of the fuzz targets
 )

@@ -2,7 +2,8 @@
 # backends and the tests link it, so a limit or a metric is defined once.
 add_library(ecav_core STATIC
   types.c
-  config.c  spsc.c
+  config.c
+  spsc.c
   controller.c
   metrics.c
   experiment.c

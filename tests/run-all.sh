@@ -26,13 +26,15 @@ run_suite() { # run_suite BUILD_DIR EXCLUDED_LABELS [cmake args...]
   echo "== build $dir $*"
   cmake -S "$ROOT" -B "$dir" -DECAV_WERROR=ON "$@" >"$dir.configure.log" 2>&1 || { cat "$dir.configure.log"; exit 1; }
   cmake --build "$dir" -j"$JOBS"
-  echo "== test $dir"  ctest --test-dir "$dir" -LE "$exclude" -j"$JOBS" --output-on-failure --timeout 300
+  echo "== test $dir"
+  ctest --test-dir "$dir" -LE "$exclude" -j"$JOBS" --output-on-failure --timeout 300
 }
 
 mkdir -p build
 # The plain build also runs ecavd under valgrind memcheck (label valgrind); the sanitizer build cannot.
 run_suite build/ci 'soak|bench' -DCMAKE_BUILD_TYPE=RelWithDebInfo
 if [ $FAST -eq 0 ]; then
-  export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1  run_suite build/asan 'soak|bench|valgrind' -DCMAKE_BUILD_TYPE=Debug -DECAV_SANITIZE=address,undefined
+  export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+  run_suite build/asan 'soak|bench|valgrind' -DCMAKE_BUILD_TYPE=Debug -DECAV_SANITIZE=address,undefined
 fi
 echo "== all tests passed"

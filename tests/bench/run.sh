@@ -178,7 +178,7 @@ else
 fi
 rt_args() { # ecavd --set arguments for the loop; $1 = pin CPU (or -1), $2 = 0 to run SCHED_OTHER anyway
     if [ $RT -eq 1 ] && [ "${2:-1}" -eq 1 ]; then
-        echo "--set loop.sched_fifo=true --set loop.priority=80 --set loop.mlockall=true --set loop.cpu=$1"
+        echo "--set loop.sched_fifo=true --set loop.priority=80 --set loop.mlockall=true --set loop.cpu=$1 --set loop.cpu_dma_latency_us=0 --set service.dds_priority=70"
     else
         echo "--set loop.cpu=$1"
     fi
