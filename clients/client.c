@@ -400,6 +400,41 @@ static int take_acks(struct ecav_client *c, uint32_t seq, ecav_CommandAck *out)
     }
 }
 
+/* Write sample (which carries seq) on writer and wait for its ack until timeout_ms. With no ack after
+ * RESEND_MS the same sample (same seq) is written again: ecavd applies a seq once and answers a repeat with
+ * the ack it already gave, so this is safe; it covers a sample lost to a discovery race (the service's reader
+ * not yet matched to this new writer) on a lossy link. */
+static int write_and_wait_ack(struct ecav_client *c, dds_entity_t writer, const void *sample, uint32_t seq,
+                              int timeout_ms, ecav_CommandAck *ret_ack)
+{
+    int err;
+    ecav_CommandAck ack;
+    int64_t deadline = deadline_of(timeout_ms);
+    dds_return_t rc = dds_write(writer, sample);
+    if (rc < 0)
+        return errno_of(rc);
+    int64_t resend_at = mono_ns() + (int64_t)RESEND_MS * 1000000;
+    for (;;) {
+        if ((err = take_acks(c, seq, &ack)) < 0)
+            return err;
+        if (err == 1) {
+            if (ret_ack != NULL)
+                *ret_ack = ack;
+            return ack.code == 0 ? 0 : ECAV_CLIENT_REJECTED;
+        }
+        int64_t until = resend_at < deadline ? resend_at : deadline;
+        if ((err = wait_until(c->ws_ack, until)) < 0)
+            return err;
+        if (err == 0 && until == deadline)
+            return -ETIMEDOUT;
+        if (mono_ns() >= resend_at) {
+            if ((rc = dds_write(writer, sample)) < 0)
+                return errno_of(rc);
+            resend_at = mono_ns() + (int64_t)RESEND_MS * 1000000;
+        }
+    }
+}
+
 int ecav_client_send_command(struct ecav_client *c, ecav_CommandKind kind, double position_mm,
                              uint32_t valid_for_ms, int timeout_ms, ecav_CommandAck *ret_ack)
 {
@@ -430,34 +465,7 @@ int ecav_client_send_command(struct ecav_client *c, ecav_CommandKind kind, doubl
     cmd.kind = kind;
     cmd.position_mm = position_mm;
     cmd.valid_for_ms = valid_for_ms;
-    int64_t deadline = deadline_of(timeout_ms);
-    dds_return_t rc = dds_write(c->command_writer, &cmd);
-    if (rc < 0)
-        return errno_of(rc);
-
-    /* No ack within RESEND_MS: write the same command (same seq) again. ecavd applies a seq once and answers
-     * a repeat with the ack it already gave, so this is safe; it covers a sample lost to a discovery race
-     * (the service's reader not yet matched to this new writer) on a lossy link. */
-    int64_t resend_at = mono_ns() + (int64_t)RESEND_MS * 1000000;
-    for (;;) {
-        if ((err = take_acks(c, cmd.seq, &ack)) < 0)
-            return err;
-        if (err == 1) {
-            if (ret_ack != NULL)
-                *ret_ack = ack;
-            return ack.code == 0 ? 0 : ECAV_CLIENT_REJECTED;
-        }
-        int64_t until = resend_at < deadline ? resend_at : deadline;
-        if ((err = wait_until(c->ws_ack, until)) < 0)
-            return err;
-        if (err == 0 && until == deadline)
-            return -ETIMEDOUT;
-        if (mono_ns() >= resend_at) {
-            if ((rc = dds_write(c->command_writer, &cmd)) < 0)
-                return errno_of(rc);
-            resend_at = mono_ns() + (int64_t)RESEND_MS * 1000000;
-        }
-    }
+    return write_and_wait_ack(c, c->command_writer, &cmd, cmd.seq, timeout_ms, ret_ack);
 }
 
 int ecav_client_get_status(struct ecav_client *c, const char *valve_id, int timeout_ms,
@@ -824,23 +832,7 @@ int ecav_client_start_experiment(struct ecav_client *c, ecav_ExperimentConfig *c
     if (c->seq == 0)
         c->seq = 1;
 
-    int64_t deadline = deadline_of(timeout_ms);
-    dds_return_t rc = dds_write(c->config_writer, cfg);
-    if (rc < 0)
-        return errno_of(rc);
-    for (;;) {
-        if ((err = take_acks(c, cfg->seq, &ack)) < 0)
-            return err;
-        if (err == 1) {
-            if (ret_ack != NULL)
-                *ret_ack = ack;
-            return ack.code == 0 ? 0 : ECAV_CLIENT_REJECTED;
-        }
-        if ((err = wait_until(c->ws_ack, deadline)) < 0)
-            return err;
-        if (err == 0)
-            return -ETIMEDOUT;
-    }
+    return write_and_wait_ack(c, c->config_writer, cfg, cfg->seq, timeout_ms, ret_ack);
 }
 
 void ecav_client_experiment_result_free(ecav_ExperimentResult *r)
