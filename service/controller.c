@@ -63,6 +63,7 @@ struct ctl {
     int deadline_active;
     int64_t valid_ns;
     int64_t cmd_age_ns;
+    int age_from_next_step; /* a command was accepted since the last step */
     enum ctl_cmd_kind deadline_kind;
     uint32_t deadline_seq;
     uint32_t deadline_valid_ms;
@@ -524,6 +525,7 @@ static int apply_motion(struct ctl *c, const struct ctl_command *cmd, char *reas
     c->deadline_active = cmd->valid_for_ms > 0;
     c->valid_ns = (int64_t)cmd->valid_for_ms * NS_PER_MS;
     c->cmd_age_ns = 0;
+    c->age_from_next_step = 1; /* the step that applies it does not age it (see ctl_step) */
     c->deadline_kind = cmd->kind;
     c->deadline_seq = cmd->seq;
     c->deadline_valid_ms = cmd->valid_for_ms;
@@ -958,6 +960,17 @@ int ctl_step(struct ctl *c, const struct ctl_input *in, int64_t dt_ns, struct ct
         c->have_x = 1;
     }
 
+    /* Command validity counts wall time since the command took effect. dt is the time since the previous
+     * step: in the step that applies a command it is time from before the command (after a late wake-up it
+     * can be long), so that step does not age it; every later step does, before the check. The valve then
+     * goes safe at the first step at least valid_for after the one that applied the command. */
+    if (c->deadline_active) {
+        if (c->age_from_next_step)
+            c->age_from_next_step = 0;
+        else
+            c->cmd_age_ns += dt_ns;
+    }
+
     supervise(c, in, dt_ns, same_reading);
 
     memset(out, 0, sizeof(*out));
@@ -996,8 +1009,6 @@ int ctl_step(struct ctl *c, const struct ctl_input *in, int64_t dt_ns, struct ct
                 s->boost_ns = s->boost_ns > dt_ns / BOOST_RECOVERY ? s->boost_ns - dt_ns / BOOST_RECOVERY : 0;
         }
     }
-    if (c->deadline_active)
-        c->cmd_age_ns += dt_ns;
     if (c->mode == CTL_MODE_POSITION)
         c->sp_age_ns += dt_ns;
 

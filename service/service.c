@@ -417,9 +417,12 @@ static void *loop_main(void *arg)
                          "loop woke %.3f ms after its deadline (limit %.3f ms)", (double)late / 1e6,
                          (double)fault_late_ns / 1e6);
             }
+            /* The real time since the previous tick: the controller's clock (valid_for_ms, peak durations)
+             * and the simulation then follow wall time exactly, also around overruns. Never 0 (ctl_step needs
+             * dt > 0), but never rounded up either: that would make the controller's clock run fast. */
             dt = t - prev_t;
-            if (dt < period / 2)
-                dt = period / 2;
+            if (dt < 1000)
+                dt = 1000;
             prev_t = t;
             deadline += period;
         }

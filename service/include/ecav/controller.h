@@ -62,16 +62,19 @@
  *   the valve). In every other state supply_v = peak_v and disk_rpm = drive.disk_rpm.
  *
  * Timing
- *   ctl_step(dt_ns) is called once per loop period (200 us at 5 kHz, 100 us at 10 kHz); the drive it
- *   returns is applied for the coming dt. All durations are sums of dt in integer nanoseconds (no float
- *   drift): a phase of T ms lasts ceil(T / dt) steps, counted from the first step after the command. At
- *   5 kHz a 12 ms peak is exactly 60 steps at duty 1.0, then hold duty hold_v / peak_v (12/55); a 6 ms
- *   reverse peak is 30 steps of polarity -1, duty 1.0. A motion command with valid_for_ms = V drives for
- *   ceil(V / dt) steps; unless a motion command has renewed it by then, the next step latches
- *   FAULT_COMMAND_EXPIRED with the coils off. Any accepted motion command renews the deadline (valid_for_ms
- *   0: until replaced); re-sending the running command renews it without restarting its peak. STOP,
- *   DISARM, faults and ESTOP clear it. Commands are applied between steps, effective in the next output.
- *   ctl_set_drive() takes effect at once (a running phase is timed against the new durations).
+ *   ctl_step(dt_ns) is called once per loop period (200 us at 5 kHz, 100 us at 10 kHz) with dt the real
+ *   time since the previous step (the service passes it as measured, so after a late wake-up it is longer
+ *   than the period); the drive it returns applies until the next step. All durations are sums of dt in
+ * integer nanoseconds (no float drift): a phase of T ms lasts ceil(T / dt) steps, counted from the first step
+ * after the command. At 5 kHz a 12 ms peak is exactly 60 steps at duty 1.0, then hold duty hold_v / peak_v
+ * (12/55); a 6 ms reverse peak is 30 steps of polarity -1, duty 1.0. A motion command with valid_for_ms = V
+ * drives for ceil(V / dt) steps; unless a motion command has renewed it by then, the next step latches
+ *   FAULT_COMMAND_EXPIRED with the coils off. The validity is aged from the step after the one that applied
+ *   the command, so a long dt from before the command (a late wake-up) never shortens it. Any accepted motion
+ * command renews the deadline (valid_for_ms 0: until replaced); re-sending the running command renews it
+ * without restarting its peak. STOP, DISARM, faults and ESTOP clear it. Commands are applied between steps,
+ * effective in the next output. ctl_set_drive() takes effect at once (a running phase is timed against the
+ * new durations).
  *
  * Supervision (in every state; any fault drives both coils off in the same step and latches)
  *   position sensor: non-finite, outside [position_sensor_min_mm, position_sensor_max_mm], or bit-identical
