@@ -58,7 +58,11 @@ int main(int argc, char **argv)
         return 4;
     }
 
+    /* No ack after 1 s: write the same command again (same seq). The service applies a seq once and answers
+     * a repeat with the ack it gave, so this only covers a sample lost to a discovery race. */
     for (int i = 0; i < 500; i++) {
+        if (i > 0 && i % 100 == 0)
+            (void)dds_write(wr, &c);
         ecav_CommandAck ack;
         void *p = &ack;
         dds_sample_info_t info;
