@@ -91,7 +91,9 @@ check "Status.last_seq = last accepted seq $last_acc" test "$(jq -r .last_seq <<
 check "Status.last_client_id = $CLIENT" test "$(jq -r .last_client_id <<<"$js")" = "$CLIENT"
 
 # applied_seq in telemetry: collapse repeats; every step must go to the next accepted seq, never back.
-sleep 0.3
+# Telemetry over the lossy link arrives late or not at all: wait (bounded) until the recorder has a sample
+# carrying the last accepted seq, which every sample after it carries too.
+wait_until 10 last_is "$WORK/tel.csv" applied_seq "==" "$last_acc" || true
 c=$(col "$WORK/tel.csv" applied_seq)
 awk -F, -v c="$c" 'NR>1 && $c!=prev {print $c; prev=$c}' "$WORK/tel.csv" >"$WORK/applied.txt"
 awk '$2==0 {print $1}' "$WORK/burst.txt" | grep -E '^[0-9]+$' >"$WORK/accepted.txt"
