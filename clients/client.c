@@ -400,7 +400,8 @@ static int take_acks(struct ecav_client *c, uint32_t seq, ecav_CommandAck *out)
     }
 }
 
-/* Write sample (which carries seq) on writer and wait for its ack until timeout_ms. With no ack after
+/* Write sample (which carries seq) on writer and wait for its ack until timeout_ms: -ENOTCONN when no
+ * service reader is matched, ECAV_CLIENT_REJECTED or 0 with the ack, -ETIMEDOUT. With no ack after
  * RESEND_MS the same sample (same seq) is written again: ecavd applies a seq once and answers a repeat with
  * the ack it already gave, so this is safe; it covers a sample lost to a discovery race (the service's reader
  * not yet matched to this new writer) on a lossy link. */
@@ -408,7 +409,17 @@ static int write_and_wait_ack(struct ecav_client *c, dds_entity_t writer, const 
                               int timeout_ms, ecav_CommandAck *ret_ack)
 {
     int err;
+    dds_publication_matched_status_t pm;
+    if (dds_get_publication_matched_status(writer, &pm) < 0)
+        return -EIO;
+    if (pm.current_count == 0)
+        return -ENOTCONN;
+
+    /* Acks still queued answer earlier commands (or other clients): drop them before sending. */
     ecav_CommandAck ack;
+    if ((err = take_acks(c, 0, &ack)) < 0)
+        return err;
+
     int64_t deadline = deadline_of(timeout_ms);
     dds_return_t rc = dds_write(writer, sample);
     if (rc < 0)
@@ -442,17 +453,6 @@ int ecav_client_send_command(struct ecav_client *c, ecav_CommandKind kind, doubl
     if (c == NULL || (unsigned)kind > (unsigned)ecav_CMD_ESTOP || !isfinite(position_mm))
         return -EINVAL;
     if ((err = ensure_command_endpoints(c)) < 0)
-        return err;
-
-    dds_publication_matched_status_t pm;
-    if (dds_get_publication_matched_status(c->command_writer, &pm) < 0)
-        return -EIO;
-    if (pm.current_count == 0)
-        return -ENOTCONN;
-
-    /* Acks still queued answer earlier commands (or other clients): drop them before sending. */
-    ecav_CommandAck ack;
-    if ((err = take_acks(c, 0, &ack)) < 0)
         return err;
 
     ecav_Command cmd;
@@ -816,16 +816,6 @@ int ecav_client_start_experiment(struct ecav_client *c, ecav_ExperimentConfig *c
     if ((err = ecav_client_experiment_open(c)) < 0)
         return err;
 
-    dds_publication_matched_status_t pm;
-    if (dds_get_publication_matched_status(c->config_writer, &pm) < 0)
-        return -EIO;
-    if (pm.current_count == 0)
-        return -ENOTCONN;
-
-    ecav_CommandAck ack;
-    if ((err = take_acks(c, 0, &ack)) < 0)
-        return err;
-
     snprintf(cfg->valve_id, sizeof(cfg->valve_id), "%s", c->valve_id);
     snprintf(cfg->client_id, sizeof(cfg->client_id), "%s", c->client_id);
     cfg->seq = c->seq++;
@@ -935,4 +925,20 @@ const char *ecav_client_drive_param_name(ecav_DriveParam p)
         return "hold_v";
     }
     return "unknown";
+}
+
+int ecav_client_csv_row(char *buf, size_t len, const ecav_TelemetrySample *s)
+{
+    if (buf == NULL || s == NULL)
+        return -EINVAL;
+    int w = snprintf(
+        buf, len,
+        "%" PRIu64 ",%" PRIu64 ",%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%" PRIu32
+        ",%s,%s,%" PRIu32 "\n",
+        s->t_ns, s->seq, s->position_mm, s->velocity_mm_s, s->setpoint_mm, s->coil_open_a, s->coil_close_a,
+        s->coil_open_v, s->coil_close_v, s->p_supply_bar, s->p_a_bar, s->p_b_bar, s->flow_lpm, s->disk_rpm,
+        s->applied_seq, ecav_client_state_name(s->state), ecav_client_mode_name(s->mode), s->faults);
+    if (w < 0 || (size_t)w >= len)
+        return -ENOSPC;
+    return w;
 }

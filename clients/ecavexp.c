@@ -51,9 +51,7 @@
 #define N_FREQS        32
 #define N_SWEEP        32
 
-#define CSV_HEADER                                                                                           \
-    "t_ns,seq,position_mm,velocity_mm_s,setpoint_mm,coil_open_a,coil_close_a,coil_open_v,coil_close_v,"      \
-    "p_supply_bar,p_a_bar,p_b_bar,flow_lpm,disk_rpm,applied_seq,state,mode,faults\n"
+#define CSV_HEADER ECAV_CLIENT_CSV_HEADER
 
 static volatile sig_atomic_t stop_signal;
 
@@ -495,16 +493,12 @@ static int on_batch(const ecav_Telemetry *b, void *arg)
             continue;
         }
         (void)ecav_client_seq_update(&r->seq, s->seq);
-        if (r->csv && r->csv_errno == 0 &&
-            fprintf(r->csv,
-                    "%" PRIu64 ",%" PRIu64
-                    ",%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%" PRIu32 ",%s,%s,%" PRIu32
-                    "\n",
-                    s->t_ns, s->seq, s->position_mm, s->velocity_mm_s, s->setpoint_mm, s->coil_open_a,
-                    s->coil_close_a, s->coil_open_v, s->coil_close_v, s->p_supply_bar, s->p_a_bar, s->p_b_bar,
-                    s->flow_lpm, s->disk_rpm, s->applied_seq, ecav_client_state_name(s->state),
-                    ecav_client_mode_name(s->mode), s->faults) < 0)
-            r->csv_errno = errno ? errno : EIO;
+        if (r->csv && r->csv_errno == 0) {
+            char row[ECAV_CLIENT_CSV_ROW_MAX];
+            int w = ecav_client_csv_row(row, sizeof(row), s);
+            if (w < 0 || fwrite(row, 1, (size_t)w, r->csv) != (size_t)w)
+                r->csv_errno = w < 0 ? -w : (errno ? errno : EIO);
+        }
         if (s->state == ecav_VALVE_EXPERIMENT) {
             if (!r->have_t0) {
                 r->have_t0 = true;

@@ -18,9 +18,9 @@
 #define PROG              "ecavmon"
 #define DEFAULT_VALVE     "v1"
 #define MAX_DOMAIN_ID     232
-#define MAX_DURATION_S    31536000.0 /* one year */
-#define CSV_BUFFER        (4u << 20) /* CSV rows kept in memory between writes */
-#define CSV_ROW_MAX       1024       /* longest row csv_row can produce, with room to spare */
+#define MAX_DURATION_S    31536000.0              /* one year */
+#define CSV_BUFFER        (4u << 20)              /* CSV rows kept in memory between writes */
+#define CSV_ROW_MAX       ECAV_CLIENT_CSV_ROW_MAX /* room for the longest row */
 #define CSV_FLUSH_NS      100000000  /* rows reach the file within this time (others may tail it live) */
 #define TTY_PERIOD_NS     100000000  /* live line refresh on a terminal, 10 Hz */
 #define PLAIN_PERIOD_NS   1000000000 /* one line per second otherwise */
@@ -32,9 +32,7 @@
 #define EXIT_NO_TELEMETRY 3
 #define EXIT_LOCAL        4
 
-#define CSV_HEADER                                                                                           \
-    "t_ns,seq,position_mm,velocity_mm_s,setpoint_mm,coil_open_a,coil_close_a,coil_open_v,coil_close_v,"      \
-    "p_supply_bar,p_a_bar,p_b_bar,flow_lpm,disk_rpm,applied_seq,state,mode,faults\n"
+#define CSV_HEADER ECAV_CLIENT_CSV_HEADER
 
 enum opt_id { OPT_VALVE = 1, OPT_DOMAIN, OPT_CSV, OPT_DURATION, OPT_COUNT, OPT_QUIET, OPT_HELP };
 
@@ -234,14 +232,8 @@ static void csv_row(struct mon *m, const ecav_TelemetrySample *s)
 {
     if (CSV_BUFFER - m->csv_len < CSV_ROW_MAX)
         csv_flush(m);
-    int w = snprintf(
-        m->csv_buf + m->csv_len, CSV_BUFFER - m->csv_len,
-        "%" PRIu64 ",%" PRIu64 ",%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%" PRIu32
-        ",%s,%s,%" PRIu32 "\n",
-        s->t_ns, s->seq, s->position_mm, s->velocity_mm_s, s->setpoint_mm, s->coil_open_a, s->coil_close_a,
-        s->coil_open_v, s->coil_close_v, s->p_supply_bar, s->p_a_bar, s->p_b_bar, s->flow_lpm, s->disk_rpm,
-        s->applied_seq, ecav_client_state_name(s->state), ecav_client_mode_name(s->mode), s->faults);
-    if (w > 0 && (size_t)w < CSV_BUFFER - m->csv_len)
+    int w = ecav_client_csv_row(m->csv_buf + m->csv_len, CSV_BUFFER - m->csv_len, s);
+    if (w > 0)
         m->csv_len += (size_t)w;
 }
 

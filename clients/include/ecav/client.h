@@ -137,6 +137,18 @@ int ecav_client_list_valves(struct ecav_client *c, struct ecav_client_valve_name
 
 /* ----- Telemetry ----- */
 
+/* The telemetry CSV format every ecav recorder writes (ecavmon --csv, ecavexp's telemetry.csv): this header,
+ * then one row per TelemetrySample (state and mode as names, faults decimal, doubles as %.9g). */
+#define ECAV_CLIENT_CSV_HEADER                                                                               \
+    "t_ns,seq,position_mm,velocity_mm_s,setpoint_mm,coil_open_a,coil_close_a,coil_open_v,coil_close_v,"      \
+    "p_supply_bar,p_a_bar,p_b_bar,flow_lpm,disk_rpm,applied_seq,state,mode,faults\n"
+/* Longest row ecav_client_csv_row writes, with its newline and NUL. */
+#define ECAV_CLIENT_CSV_ROW_MAX 512
+
+/* Format one sample as a CSV row ending in a newline into buf (len >= ECAV_CLIENT_CSV_ROW_MAX is always
+ * enough). Returns the row's length, or -ENOSPC (buf too small; nothing usable written), -EINVAL. */
+int ecav_client_csv_row(char *buf, size_t len, const ecav_TelemetrySample *s);
+
 /* Create the telemetry reader (idempotent). Batches of other valves are discarded by the poll. */
 ECAV_CLIENT_MUST_CHECK int ecav_client_telemetry_subscribe(struct ecav_client *c);
 
