@@ -8,6 +8,7 @@ static const char *const names[ECAV_T_COUNT] = {
     [ECAV_T_TELEMETRY] = ECAV_TOPIC_TELEMETRY,
     [ECAV_T_EXPERIMENT_CONFIG] = ECAV_TOPIC_EXPERIMENT_CONFIG,
     [ECAV_T_EXPERIMENT_RESULT] = ECAV_TOPIC_EXPERIMENT_RESULT,
+    [ECAV_T_SETTINGS] = ECAV_TOPIC_SETTINGS,
 };
 
 static const dds_topic_descriptor_t *const descs[ECAV_T_COUNT] = {
@@ -17,6 +18,7 @@ static const dds_topic_descriptor_t *const descs[ECAV_T_COUNT] = {
     [ECAV_T_TELEMETRY] = &ecav_Telemetry_desc,
     [ECAV_T_EXPERIMENT_CONFIG] = &ecav_ExperimentConfig_desc,
     [ECAV_T_EXPERIMENT_RESULT] = &ecav_ExperimentResult_desc,
+    [ECAV_T_SETTINGS] = &ecav_Settings_desc,
 };
 
 const char *ecav_topic_name(enum ecav_topic_id id)
@@ -38,6 +40,7 @@ dds_qos_t *ecav_qos(enum ecav_topic_id id)
     switch (id) {
     case ECAV_T_COMMAND:
     case ECAV_T_COMMAND_ACK:
+    case ECAV_T_SETTINGS:
         dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
         dds_qset_history(q, DDS_HISTORY_KEEP_ALL, DDS_LENGTH_UNLIMITED);
         break;

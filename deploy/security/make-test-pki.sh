@@ -14,9 +14,10 @@
 #   <id>.xml                     Cyclone profile fragment with that identity's Security settings: append it
 #                                to a network profile, CYCLONEDDS_URI="file://NET.xml,file://OUTDIR/<id>.xml"
 # Grants (domains 0..230, the most Cyclone's access control parser takes; default DENY):
-#   ecavd     subscribe ecav/command, ecav/experiment_config; publish ecav/command_ack, ecav/status,
-#             ecav/telemetry, ecav/experiment_result
-#   operator  publish ecav/command, ecav/experiment_config; subscribe every ecav/* topic
+#   ecavd     subscribe ecav/command, ecav/settings, ecav/experiment_config; publish ecav/command_ack,
+#             ecav/status, ecav/telemetry, ecav/experiment_result and ecav/experiment_config (the last
+#             config, republished from its state file after a restart)
+#   operator  publish ecav/command, ecav/settings, ecav/experiment_config; subscribe every ecav/* topic
 #   observer  subscribe ecav/telemetry, ecav/status, ecav/experiment_result and ecav/command_ack (the audit
 #             trail: who commanded what, why it was refused; reading it moves nothing). No publish at all.
 #             One more line, see "placeholder" below: the ecav client library creates the command topic
@@ -170,12 +171,12 @@ EOF
 }
 permissions ecavd "      <allow_rule>
         $DOMAINS
-        <publish>$(topics ecav/command_ack ecav/status ecav/telemetry ecav/experiment_result)</publish>
-        <subscribe>$(topics ecav/command ecav/experiment_config)</subscribe>
+        <publish>$(topics ecav/command_ack ecav/status ecav/telemetry ecav/experiment_result ecav/experiment_config)</publish>
+        <subscribe>$(topics ecav/command ecav/settings ecav/experiment_config)</subscribe>
       </allow_rule>"
 permissions operator "      <allow_rule>
         $DOMAINS
-        <publish>$(topics ecav/command ecav/experiment_config)</publish>
+        <publish>$(topics ecav/command ecav/settings ecav/experiment_config)</publish>
         <subscribe>$(topics 'ecav/*')</subscribe>
       </allow_rule>"
 # Observer. The placeholder rule names ecav/command only in a partition no ecav program uses: DDS Security

@@ -17,6 +17,7 @@
 #define ECAV_TOPIC_TELEMETRY         "ecav/telemetry"
 #define ECAV_TOPIC_EXPERIMENT_CONFIG "ecav/experiment_config"
 #define ECAV_TOPIC_EXPERIMENT_RESULT "ecav/experiment_result"
+#define ECAV_TOPIC_SETTINGS          "ecav/settings"
 
 /* Status heartbeat: the service republishes Status at least this often; readers use it as their deadline. */
 #define ECAV_STATUS_HEARTBEAT_MS 500
@@ -34,6 +35,7 @@ enum ecav_topic_id {
     ECAV_T_TELEMETRY,
     ECAV_T_EXPERIMENT_CONFIG,
     ECAV_T_EXPERIMENT_RESULT,
+    ECAV_T_SETTINGS,
     ECAV_T_COUNT
 };
 
@@ -42,7 +44,7 @@ const char *ecav_topic_name(enum ecav_topic_id id);
 const dds_topic_descriptor_t *ecav_topic_descriptor(enum ecav_topic_id id);
 
 /* A new QoS object for a reader or writer of the topic; free with dds_delete_qos().
- * Commands, acks: reliable, volatile, keep-all (no command or ack is ever overwritten; a writer that outruns
+ * Commands, settings, acks: reliable, volatile, keep-all (no command or ack is ever overwritten; a writer that outruns
  *   its readers is flow-controlled instead).
  * Status, experiment config: reliable, transient-local, keep-last 1 (late joiners get the latest); Status
  *   also has a deadline of ECAV_STATUS_DEADLINE_MS. The service reads experiment configs with a volatile
