@@ -34,6 +34,7 @@ struct ecav_client {
     dds_entity_t ws_telemetry; /* telemetry arrived */
     dds_entity_t config_writer;
     dds_entity_t result_reader, ws_result; /* result arrived */
+    dds_entity_t settings_writer;
 };
 
 static int errno_of(dds_return_t rc)
@@ -466,6 +467,44 @@ int ecav_client_send_command(struct ecav_client *c, ecav_CommandKind kind, doubl
     cmd.position_mm = position_mm;
     cmd.valid_for_ms = valid_for_ms;
     return write_and_wait_ack(c, c->command_writer, &cmd, cmd.seq, timeout_ms, ret_ack);
+}
+
+int ecav_client_set_drive(struct ecav_client *c, const ecav_DriveSettings *drive, int timeout_ms,
+                          ecav_CommandAck *ret_ack)
+{
+    int err;
+    if (c == NULL || drive == NULL)
+        return -EINVAL;
+    if ((err = ensure_command_endpoints(c)) < 0 || (err = ensure_topic(c, ECAV_T_SETTINGS)) < 0)
+        return err;
+    if (c->settings_writer <= 0) {
+        dds_qos_t *q = ecav_qos(ECAV_T_SETTINGS);
+        if (q == NULL)
+            return -ENOMEM;
+        dds_entity_t wr = dds_create_writer(c->participant, c->topic[ECAV_T_SETTINGS], q, NULL);
+        dds_delete_qos(q);
+        if (wr < 0)
+            return errno_of(wr);
+        c->settings_writer = wr;
+        /* A new writer: give discovery its moment (the command path waits in ecav_client_wait_for_service).
+         */
+        int64_t until = mono_ns() + 2000000000LL;
+        dds_publication_matched_status_t pm = {0};
+        while (dds_get_publication_matched_status(wr, &pm) == 0 && pm.current_count == 0 &&
+               mono_ns() < until) {
+            struct timespec d = {0, 10000000};
+            nanosleep(&d, NULL);
+        }
+    }
+    ecav_Settings st;
+    memset(&st, 0, sizeof(st));
+    strcpy(st.valve_id, c->valve_id);
+    strcpy(st.client_id, c->client_id);
+    st.seq = c->seq++;
+    if (c->seq == 0)
+        c->seq = 1;
+    st.drive = *drive;
+    return write_and_wait_ack(c, c->settings_writer, &st, st.seq, timeout_ms, ret_ack);
 }
 
 int ecav_client_get_status(struct ecav_client *c, const char *valve_id, int timeout_ms,

@@ -26,17 +26,43 @@
 #define EXIT_NO_SERVICE 3
 #define EXIT_LOCAL      4
 
-enum opt_id { OPT_VALVE = 1, OPT_DOMAIN, OPT_TIMEOUT, OPT_JSON, OPT_CLIENT_ID, OPT_VALID_FOR, OPT_HELP };
+enum opt_id {
+    OPT_VALVE = 1,
+    OPT_DOMAIN,
+    OPT_TIMEOUT,
+    OPT_JSON,
+    OPT_CLIENT_ID,
+    OPT_VALID_FOR,
+    OPT_HELP,
+    /* drive settings, in the order of ecav_DriveSettings */
+    OPT_PEAK_V,
+    OPT_HOLD_V,
+    OPT_PEAK_MS,
+    OPT_REVERSE_PEAK_MS,
+    OPT_DISK_RPM,
+};
+#define NDRIVE 5
+static const char *const drive_opt[NDRIVE] = {"peak-v", "hold-v", "peak-ms", "reverse-peak-ms", "disk-rpm"};
 
 static const struct cli_opt options[] = {
-    {"valve-id", 0, true, OPT_VALVE},      {"domain", 0, true, OPT_DOMAIN},
-    {"timeout", 0, true, OPT_TIMEOUT},     {"json", 0, false, OPT_JSON},
-    {"client-id", 0, true, OPT_CLIENT_ID}, {"valid-for", 0, true, OPT_VALID_FOR},
-    {"help", 'h', false, OPT_HELP},        {NULL, 0, false, 0},
+    {"valve-id", 0, true, OPT_VALVE},
+    {"domain", 0, true, OPT_DOMAIN},
+    {"timeout", 0, true, OPT_TIMEOUT},
+    {"json", 0, false, OPT_JSON},
+    {"client-id", 0, true, OPT_CLIENT_ID},
+    {"valid-for", 0, true, OPT_VALID_FOR},
+    {"help", 'h', false, OPT_HELP},
+    {"peak-v", 0, true, OPT_PEAK_V},
+    {"hold-v", 0, true, OPT_HOLD_V},
+    {"peak-ms", 0, true, OPT_PEAK_MS},
+    {"reverse-peak-ms", 0, true, OPT_REVERSE_PEAK_MS},
+    {"disk-rpm", 0, true, OPT_DISK_RPM},
+    {NULL, 0, false, 0},
 };
 
 #define KIND_STATUS (-1)
 #define KIND_LIST   (-2)
+#define KIND_DRIVE  (-3)
 
 struct verb {
     const char *name;
@@ -58,6 +84,9 @@ static const struct verb verbs[] = {
     {"status", KIND_STATUS, 0, false, "print the valve's status"},
     {"list", KIND_LIST, 0, false,
      "list every valve that publishes status on the domain (waits --timeout at most 1 s)"},
+    {"drive", KIND_DRIVE, 0, false,
+     "change the peak-and-hold drive (--peak-v --hold-v --peak-ms --reverse-peak-ms --disk-rpm); kept "
+     "across restarts of ecavd when it has a state file"},
 };
 #define NVERBS (sizeof(verbs) / sizeof(verbs[0]))
 
@@ -71,15 +100,19 @@ struct args {
     uint32_t valid_for_ms;
     const struct verb *verb;
     double position_mm;
+    double drive[NDRIVE]; /* NaN: keep the value in effect */
+    int ndrive;           /* drive options given */
 };
 
 static void usage_short(FILE *f)
 {
-    fprintf(f,
-            "usage: " PROG " [--valve-id ID] [--domain N] [--timeout MS] [--json] [--client-id S] COMMAND\n"
-            "  COMMAND: arm | disarm | open | close | position MM [--valid-for MS] | stop | reset | estop |"
-            " status | list\n"
-            "Try '" PROG " --help' for more information.\n");
+    fprintf(
+        f,
+        "usage: " PROG " [--valve-id ID] [--domain N] [--timeout MS] [--json] [--client-id S] COMMAND\n"
+        "  COMMAND: arm | disarm | open | close | position MM [--valid-for MS] | stop | reset | estop |"
+        " status | list |\n"
+        "           drive [--peak-v V] [--hold-v V] [--peak-ms MS] [--reverse-peak-ms MS] [--disk-rpm RPM]\n"
+        "Try '" PROG " --help' for more information.\n");
 }
 
 static void help(void)
@@ -112,6 +145,11 @@ static void help(void)
         "                     characters); do not share one between programs running at the same time\n"
         "    --valid-for MS   open, close, position only: the service falls back to the safe state unless\n"
         "                     the command is renewed within MS milliseconds (default 0: until replaced)\n"
+        "    --peak-v V, --hold-v V, --peak-ms MS, --reverse-peak-ms MS, --disk-rpm RPM\n"
+        "                     drive only (ecav/settings): the H-bridge peak voltage, the average hold\n"
+        "                     voltage, the forward and reverse peak durations and the disk speed; what is\n"
+        "                     not given stays as it is. The service checks them against its [limits]\n"
+        "                     and refuses them while an experiment runs. 'status' shows the drive.\n"
         "    -h, --help       show this help\n"
         "\n"
         "    Numbers must be plain decimal (position also accepts a fraction and an exponent); NaN and\n"
@@ -129,6 +167,7 @@ static void help(void)
         "    " PROG " --valve-id v2 arm\n"
         "    " PROG " position 1.25 --valid-for 500\n"
         "    " PROG " --json --domain 7 estop\n"
+        "    " PROG " drive --peak-ms 8 --reverse-peak-ms 4\n"
         "    " PROG " reset && " PROG " arm\n",
         ECAV_CLIENT_VALVE_ID_MAX, MAX_DOMAIN_ID, MAX_TIMEOUT_MS, DEFAULT_TIMEOUT_MS,
         ECAV_CLIENT_CLIENT_ID_MAX);
@@ -208,6 +247,18 @@ static int parse_args(int argc, char **argv, struct args *a)
             a->valid_for_ms = (uint32_t)v;
             a->have_valid_for = true;
             break;
+        case OPT_PEAK_V:
+        case OPT_HOLD_V:
+        case OPT_PEAK_MS:
+        case OPT_REVERSE_PEAK_MS:
+        case OPT_DISK_RPM: {
+            double d;
+            if (cli_parse_double(arg, &d, &why) < 0)
+                return usage_error("--%s '%.64s': %s", drive_opt[id - OPT_PEAK_V], arg, why);
+            a->drive[id - OPT_PEAK_V] = d;
+            a->ndrive++;
+            break;
+        }
         default:
             return usage_error("internal: unhandled option");
         }
@@ -227,6 +278,12 @@ static int parse_args(int argc, char **argv, struct args *a)
     if (a->have_valid_for && !a->verb->valid_for)
         return usage_error("--valid-for applies to open, close and position only, not to '%s'",
                            a->verb->name);
+    if (a->ndrive > 0 && a->verb->kind != KIND_DRIVE)
+        return usage_error(
+            "--peak-v, --hold-v, --peak-ms, --reverse-peak-ms, --disk-rpm apply to 'drive' only");
+    if (a->verb->kind == KIND_DRIVE && a->ndrive == 0)
+        return usage_error("'drive' needs at least one of --peak-v, --hold-v, --peak-ms, --reverse-peak-ms, "
+                           "--disk-rpm");
     if (a->verb->kind == ecav_CMD_SET_POSITION && cli_parse_double(positional[1], &a->position_mm, &why) < 0)
         return usage_error("position '%.64s': %s", positional[1], why);
     return -1;
@@ -368,6 +425,16 @@ static int print_status_json(const ecav_Status *s)
     jset(o, "overruns", juint(s->overruns), &ok);
     jset(o, "telemetry_published", juint(s->telemetry_published), &ok);
     jset(o, "telemetry_dropped", juint(s->telemetry_dropped), &ok);
+    json_t *d = json_object();
+    jset(o, "drive", d, &ok);
+    if (d != NULL) {
+        jset(d, "peak_v", jreal(s->drive.peak_v), &ok);
+        jset(d, "hold_v", jreal(s->drive.hold_v), &ok);
+        jset(d, "peak_ms", jreal(s->drive.peak_ms), &ok);
+        jset(d, "reverse_peak_ms", jreal(s->drive.reverse_peak_ms), &ok);
+        jset(d, "disk_rpm", jreal(s->drive.disk_rpm), &ok);
+        jset(d, "client_id", jstr(s->drive_client_id), &ok);
+    }
     return print_json(o, ok);
 }
 
@@ -416,6 +483,12 @@ static int print_status_text(const ecav_Status *s)
            s->wake_latency_p99_us, s->wake_latency_p999_us, s->wake_latency_max_us);
     printf("telemetry      %" PRIu64 " samples published, %" PRIu64 " dropped\n", s->telemetry_published,
            s->telemetry_dropped);
+    char dby[80];
+    cli_sanitize(dby, sizeof(dby), s->drive_client_id, false);
+    printf(
+        "drive          peak %.1f V, hold %.1f V, peak %.2f ms, reverse peak %.2f ms, disk %.0f rpm (%s%s)\n",
+        s->drive.peak_v, s->drive.hold_v, s->drive.peak_ms, s->drive.reverse_peak_ms, s->drive.disk_rpm,
+        dby[0] != '\0' ? "set by " : "config file", dby);
     printf("status seq     %" PRIu64 "\n", s->status_seq);
     if (fflush(stdout) != 0) {
         fprintf(stderr, PROG ": cannot write to stdout: %s\n", strerror(errno));
@@ -555,8 +628,17 @@ static int run_command(struct ecav_client *c, const struct args *a)
 
     ecav_CommandAck ack;
     uint32_t seq = ecav_client_next_seq(c);
-    r = ecav_client_send_command(c, (ecav_CommandKind)v->kind, a->position_mm, a->valid_for_ms,
-                                 remaining_ms(deadline), &ack);
+    if (v->kind == KIND_DRIVE) {
+        ecav_DriveSettings d = {.peak_v = a->drive[0],
+                                .hold_v = a->drive[1],
+                                .peak_ms = a->drive[2],
+                                .reverse_peak_ms = a->drive[3],
+                                .disk_rpm = a->drive[4]};
+        r = ecav_client_set_drive(c, &d, remaining_ms(deadline), &ack);
+    } else {
+        r = ecav_client_send_command(c, (ecav_CommandKind)v->kind, a->position_mm, a->valid_for_ms,
+                                     remaining_ms(deadline), &ack);
+    }
     switch (r) {
     case 0:
     case ECAV_CLIENT_REJECTED:
@@ -575,8 +657,8 @@ static int run_command(struct ecav_client *c, const struct args *a)
     case -EACCES:
         fprintf(stderr,
                 PROG ": not allowed to send '%s': this identity's DDS Security permissions do not grant "
-                     "writing ecav/command (an observer identity?)\n",
-                v->name);
+                     "writing %s (an observer identity?)\n",
+                v->name, v->kind == KIND_DRIVE ? "ecav/settings" : "ecav/command");
         return EXIT_LOCAL;
     default:
         fprintf(stderr, PROG ": sending '%s' failed: %s\n", v->name, strerror(-r));
@@ -609,8 +691,10 @@ static int run_command(struct ecav_client *c, const struct args *a)
 
 int main(int argc, char **argv)
 {
-    struct args a = {
-        .valve_id = DEFAULT_VALVE, .domain = DDS_DOMAIN_DEFAULT, .timeout_ms = DEFAULT_TIMEOUT_MS};
+    struct args a = {.valve_id = DEFAULT_VALVE,
+                     .domain = DDS_DOMAIN_DEFAULT,
+                     .timeout_ms = DEFAULT_TIMEOUT_MS,
+                     .drive = {NAN, NAN, NAN, NAN, NAN}};
     int rc = parse_args(argc, argv, &a);
     if (rc >= 0)
         return rc;

@@ -1,5 +1,5 @@
-# ecav_core: controller, config parsing, validation, queues, metrics. No DDS: the offline simulator, the
-# backends and the tests link it, so a limit or a metric is defined once.
+# ecav_core: controller, config parsing, validation, queues, metrics, the state file (JSON). No DDS: the
+# offline simulator, the backends and the tests link it, so a limit or a metric is defined once.
 add_library(ecav_core STATIC
   types.c
   config.c
@@ -7,10 +7,11 @@ add_library(ecav_core STATIC
   controller.c
   metrics.c
   experiment.c
+  state.c
 )
 ecav_target_defaults(ecav_core)
 target_include_directories(ecav_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_link_libraries(ecav_core PUBLIC PkgConfig::INIH m)
+target_link_libraries(ecav_core PUBLIC PkgConfig::INIH PkgConfig::JANSSON m)
 set_target_properties(ecav_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(ecav::core ALIAS ecav_core)
 

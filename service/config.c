@@ -76,6 +76,7 @@ void ecav_config_default(struct ecav_config *cfg)
     cfg->cpu_dma_latency_us = -1;
     cfg->dds_priority = 0;
     cfg->overrun_fault_ms = 10.0;
+    cfg->stats_warmup_ms = 1000;
 }
 
 /* Where an error happened, for messages: "FILE:LINE: [section] key: <msg>". */
@@ -110,7 +111,7 @@ static bool valid_id(const char *s)
     return true;
 }
 
-enum ktype { K_UINT, K_INT, K_DOUBLE, K_BOOL, K_ID, K_BACKEND, K_DOMAIN, K_VALVES, K_INJECT };
+enum ktype { K_UINT, K_INT, K_DOUBLE, K_BOOL, K_ID, K_BACKEND, K_DOMAIN, K_VALVES, K_INJECT, K_PATH };
 
 struct key_desc {
     const char *section;
@@ -140,6 +141,8 @@ static const struct key_desc service_keys[] = {
     {"loop", "cpu_dma_latency_us", K_INT, OFF(cpu_dma_latency_us), -1, 100000, "us"},
     {"service", "dds_priority", K_INT, OFF(dds_priority), 0, 98, ""},
     {"loop", "overrun_fault_ms", K_DOUBLE, OFF(overrun_fault_ms), 0.5, 10000, "ms"},
+    {"loop", "stats_warmup_ms", K_UINT, OFF(stats_warmup_ms), 0, 60000, "ms"},
+    {"service", "state_file", K_PATH, OFF(state_file), 0, 0, ""},
 };
 #undef OFF
 
@@ -361,6 +364,21 @@ static int set_typed(void *base, const struct key_desc *d, const char *value, ch
             }
             snprintf(cfg->inject[cfg->ninject++], sizeof(cfg->inject[0]), "%s", tok);
         }
+        return 0;
+    }
+    case K_PATH: {
+        size_t n = strlen(value);
+        if (n == 0 || n >= ECAV_CONFIG_PATH_MAX) {
+            snprintf(msg, msglen, "path of %zu characters (allowed 1..%d)", n, ECAV_CONFIG_PATH_MAX - 1);
+            return -EINVAL;
+        }
+        for (size_t i = 0; i < n; i++) {
+            if ((unsigned char)value[i] < 0x20 || value[i] == 0x7f) {
+                snprintf(msg, msglen, "control character at offset %zu (a file path)", i);
+                return -EINVAL;
+            }
+        }
+        snprintf(field, ECAV_CONFIG_PATH_MAX, "%s", value);
         return 0;
     }
     case K_DOMAIN: {

@@ -22,6 +22,7 @@
 #include "ecav/experiment.h"
 #include "ecav/experiment_idl.h"
 #include "ecav/spsc.h"
+#include "ecav/state.h"
 #include "ecav/topics.h"
 #include "ecav/types.h"
 
@@ -43,19 +44,24 @@ _Static_assert((int)CTL_CMD_ARM == (int)ecav_CMD_ARM && (int)CTL_CMD_ESTOP == (i
 _Static_assert((int)CTL_MODE_SAFE == (int)ecav_MODE_SAFE && (int)CTL_MODE_RELEASE == (int)ecav_MODE_RELEASE,
                "modes");
 
-#define CMD_QUEUE        256
-#define EVENT_QUEUE      1024
-#define TAKE_BATCH       32
-#define LAT_BINS         10000 /* wake-up latency histogram: 1 us bins, last bin is ">= 9999 us" */
-#define DDS_POLL_NS      DDS_MSECS(1)
-#define FLUSH_AGE_NS     5000000 /* publish a partial telemetry batch once its oldest sample is this old */
-#define THREAD_STACK     (512 * 1024)
-#define MAX_CLIENTS      256 /* commanders whose last seq is remembered (replay / reordering check) */
-#define CLIENT_FORGET_NS (60LL * 1000000000) /* a client silent this long is forgotten */
+#define CMD_QUEUE    256
+#define EVENT_QUEUE  1024
+#define TAKE_BATCH   32
+#define LAT_BINS     10000 /* wake-up latency histogram: 1 us bins, last bin is ">= 9999 us" */
+#define DDS_POLL_NS  DDS_MSECS(1)
+#define FLUSH_AGE_NS 5000000 /* publish a partial telemetry batch once its oldest sample is this old */
+#define THREAD_STACK (512 * 1024)
+#define MAX_CLIENTS  512 /* (writer, client_id) pairs whose last seq is remembered, least recent evicted */
+/* client_id prefix of what the service itself publishes (the republished experiment config): reserved, so
+ * no ecavd ever runs a config another ecavd republished from its state file. */
+#define SERVICE_CLIENT_PREFIX "ecavd/"
 
-/* DDS thread -> loop: one command to apply. */
+/* DDS thread -> loop: one command to apply, or (set_drive) a new drive from ecav/settings. */
 struct cmd_msg {
     struct ctl_command cmd;
+    bool set_drive;
+    struct ctl_drive_settings drive;
+    uint64_t writer; /* the DDS writer it came from: acks are matched to (writer, client_id, seq) */
     char client_id[65];
 };
 
@@ -64,6 +70,7 @@ struct cmd_msg {
 struct exp_msg {
     struct exp_runner *run;
     uint32_t seq;
+    uint64_t writer;
     char client_id[65];
 };
 
@@ -74,6 +81,7 @@ struct event_msg {
     enum event_type type;
     uint32_t seq;
     int32_t code;
+    uint64_t writer; /* EV_ACK */
     char client_id[65];
     char reason[161];
     /* EV_STATUS */
@@ -83,6 +91,11 @@ struct event_msg {
     double setpoint_mm;
     /* EV_EXP_DONE, EV_EXP_DISCARD */
     struct exp_runner *run;
+    /* EV_ACK of an experiment config */
+    bool experiment;
+    /* EV_ACK of a settings change that was applied */
+    bool drive_changed;
+    struct ctl_drive_settings drive;
 };
 
 struct valve {
@@ -116,12 +129,22 @@ struct valve {
     uint64_t tel_published;
     ecav_Status status;
     bool status_dirty;
+    /* Configs handed to the loop (exp_q), kept until the loop's ack says whether they started. */
+    struct pending_exp {
+        bool used;
+        uint64_t writer;
+        uint32_t seq;
+        struct exp_config cfg;
+    } pending[4];
     int64_t status_next_ns;
 };
 
-/* Last seq seen from one client_id (DDS thread only). */
+/* Last seq seen from one client_id on one DDS writer (DDS thread only). A seq orders the commands of one
+ * sender session: a new writer (a new ecavctl run, a restarted program) starts its own sequence, while a
+ * replay or reordering within a session is refused however long the session was silent. */
 struct client_seq {
     char id[65];
+    uint64_t writer; /* publication handle */
     uint32_t last_seq;
     int64_t last_ns;
     /* The last ack written to this client, replayed when the same seq arrives again (a client's resend). */
@@ -141,6 +164,7 @@ struct svc {
     dds_entity_t participant, t[ECAV_T_COUNT];
     dds_entity_t rd_cmd, wr_ack, wr_status, wr_tel, waitset, rc_cmd;
     dds_entity_t rd_exp, wr_result, rc_exp;
+    dds_entity_t rd_settings, rc_settings, wr_expcfg; /* wr_expcfg: republishes the saved experiment config */
     pthread_t loop_thread, dds_thread;
     int dma_fd; /* /dev/cpu_dma_latency held open while running, or -1 */
     bool loop_started, dds_started;
@@ -159,6 +183,7 @@ struct svc {
 
     /* DDS thread only. */
     struct client_seq clients[MAX_CLIENTS];
+    struct state state;           /* what [service] state_file holds (or will hold) */
     uint64_t watchdog_loop_count; /* loop_count at the last systemd watchdog ping */
     int64_t watchdog_next_ns, watchdog_period_ns;
 };
@@ -203,6 +228,7 @@ static void start_experiments(struct valve *v)
         memset(&ev, 0, sizeof(ev));
         ev.type = EV_ACK;
         ev.seq = m.seq;
+        ev.writer = m.writer;
         memcpy(ev.client_id, m.client_id, sizeof(ev.client_id));
         if (v->exp != NULL) {
             ev.code = -EBUSY;
@@ -211,6 +237,7 @@ static void start_experiments(struct valve *v)
         } else {
             ev.code = exp_start(m.run, v->ctl, v->sample_seq, ev.reason, sizeof(ev.reason));
         }
+        ev.experiment = true;
         push_event(v, &ev);
         if (ev.code == 0) {
             v->exp = m.run;
@@ -233,10 +260,20 @@ static void apply_commands(struct valve *v)
         memset(&ev, 0, sizeof(ev));
         ev.type = EV_ACK;
         ev.seq = m.cmd.seq;
+        ev.writer = m.writer;
         memcpy(ev.client_id, m.client_id, sizeof(ev.client_id));
-        ev.code = ctl_command(v->ctl, &m.cmd, ev.reason, sizeof(ev.reason));
-        if (ev.code == 0)
-            memcpy(v->last_client, m.client_id, sizeof(v->last_client));
+        if (!m.set_drive) {
+            ev.code = ctl_command(v->ctl, &m.cmd, ev.reason, sizeof(ev.reason));
+            if (ev.code == 0)
+                memcpy(v->last_client, m.client_id, sizeof(v->last_client));
+        } else if (v->exp != NULL) {
+            ev.code = -EBUSY;
+            snprintf(ev.reason, sizeof(ev.reason),
+                     "settings: an experiment is running (its config sets the drive); retry when it ends");
+        } else if ((ev.code = ctl_set_drive(v->ctl, &m.drive, ev.reason, sizeof(ev.reason))) == 0) {
+            ev.drive_changed = true;
+            ev.drive = m.drive;
+        }
         push_event(v, &ev);
     }
 }
@@ -386,6 +423,8 @@ static void *loop_main(void *arg)
     const int64_t period = s->period_ns;
     const int64_t fault_late_ns = (int64_t)(s->cfg.overrun_fault_ms * 1e6);
     int64_t deadline = now_ns() + period;
+    /* Start-up (page faults, DDS discovery, the first solver steps) is not what Status should report. */
+    const int64_t stats_from = deadline + (int64_t)s->cfg.stats_warmup_ms * 1000000;
     int64_t sim_t = 0;
     int64_t stop_at = -1; /* tick time after which the loop exits (shutdown_ms after the stop request) */
     int64_t prev_t = deadline - period;
@@ -404,11 +443,13 @@ static void *loop_main(void *arg)
                 ;
             t = now_ns();
             int64_t late = t - deadline;
-            record_latency(s, late);
+            if (t >= stats_from)
+                record_latency(s, late);
             if (late >= period) {
                 /* Missed deadlines: count them and resynchronise to the next one in the future. */
                 int64_t missed = late / period;
-                atomic_fetch_add_explicit(&s->overruns, (uint64_t)missed, memory_order_relaxed);
+                if (t >= stats_from)
+                    atomic_fetch_add_explicit(&s->overruns, (uint64_t)missed, memory_order_relaxed);
                 deadline += missed * period;
             }
             if (late > fault_late_ns) {
@@ -469,16 +510,17 @@ static struct valve *find_valve(struct svc *s, const char *id)
     return NULL;
 }
 
-static struct client_seq *find_client(struct svc *s, const char *client_id)
+static struct client_seq *find_client(struct svc *s, const char *client_id, uint64_t writer)
 {
     for (size_t i = 0; i < MAX_CLIENTS; i++)
-        if (s->clients[i].id[0] != '\0' && strcmp(s->clients[i].id, client_id) == 0)
+        if (s->clients[i].writer == writer && s->clients[i].id[0] != '\0' &&
+            strcmp(s->clients[i].id, client_id) == 0)
             return &s->clients[i];
     return NULL;
 }
 
-static void write_ack(struct svc *s, const char *valve_id, const char *client_id, uint32_t seq, int32_t code,
-                      const char *reason)
+static void write_ack(struct svc *s, const char *valve_id, const char *client_id, uint64_t writer,
+                      uint32_t seq, int32_t code, const char *reason)
 {
     ecav_CommandAck ack;
     memset(&ack, 0, sizeof(ack));
@@ -490,7 +532,7 @@ static void write_ack(struct svc *s, const char *valve_id, const char *client_id
     dds_return_t rc = dds_write(s->wr_ack, &ack);
     if (rc < 0)
         fprintf(stderr, "ecavd: writing ack for %s seq %u: %s\n", client_id, seq, dds_strretcode(rc));
-    struct client_seq *cs = find_client(s, client_id);
+    struct client_seq *cs = find_client(s, client_id, writer);
     if (cs != NULL && cs->last_seq == seq) {
         cs->acked = true;
         cs->ack_seq = seq;
@@ -499,28 +541,42 @@ static void write_ack(struct svc *s, const char *valve_id, const char *client_id
     }
 }
 
-/* Per-client seq must increase: a reordered or older command is refused, and a command is never applied
- * twice. Returns 0 (new: apply it), 1 (the last seq again: a resend, answered with the same ack or, while the
- * first copy is still being applied, not at all), or -EINVAL with the reason written. */
-static int check_seq(struct svc *s, const char *valve_id, const char *client_id, uint32_t seq, int64_t wall,
-                     char *reason, size_t len)
+/* What every client_id must be: 1..64 bytes, no control characters (it is printed in logs, acks and CSV
+ * records), not the service's own prefix. 0, or -EINVAL / -EPERM with the reason written. */
+static int check_client_id(const char *id, char *reason, size_t len)
 {
-    struct client_seq *slot = NULL, *oldest = &s->clients[0];
-    for (size_t i = 0; i < MAX_CLIENTS; i++) {
-        struct client_seq *c = &s->clients[i];
-        if (c->id[0] != '\0' && wall - c->last_ns > CLIENT_FORGET_NS)
-            c->id[0] = '\0';
-        if (c->id[0] != '\0' && strcmp(c->id, client_id) == 0) {
-            slot = c;
-            break;
-        }
-        if (c->id[0] == '\0' || c->last_ns < oldest->last_ns)
-            oldest = c;
+    size_t n = strlen(id);
+    if (n == 0) {
+        snprintf(reason, len, "client_id: empty (1..64 characters identifying the sender)");
+        return -EINVAL;
     }
+    for (size_t i = 0; i < n; i++) {
+        unsigned char c = (unsigned char)id[i];
+        if (c < 0x20 || c == 0x7f) {
+            snprintf(reason, len,
+                     "client_id: control character 0x%02x at byte %zu (printable characters only)", c, i);
+            return -EINVAL;
+        }
+    }
+    if (strncmp(id, SERVICE_CLIENT_PREFIX, strlen(SERVICE_CLIENT_PREFIX)) == 0) {
+        snprintf(reason, len, "client_id: the prefix '%s' is reserved for ecavd itself",
+                 SERVICE_CLIENT_PREFIX);
+        return -EPERM;
+    }
+    return 0;
+}
+
+/* Per (writer, client_id) seq must increase: a reordered or older command is refused, and a command is never
+ * applied twice. Returns 0 (new: apply it), 1 (the last seq again: a resend, answered with the same ack or,
+ * while the first copy is still being applied, not at all), or -EINVAL with the reason written. */
+static int check_seq(struct svc *s, const char *valve_id, const char *client_id, uint64_t writer,
+                     uint32_t seq, int64_t wall, char *reason, size_t len)
+{
+    struct client_seq *slot = find_client(s, client_id, writer);
     if (slot != NULL && seq == slot->last_seq) {
         slot->last_ns = wall;
         if (slot->acked && slot->ack_seq == seq)
-            write_ack(s, valve_id, client_id, seq, slot->ack_code, slot->ack_reason);
+            write_ack(s, valve_id, client_id, writer, seq, slot->ack_code, slot->ack_reason);
         return 1;
     }
     if (slot != NULL && seq < slot->last_seq) {
@@ -530,9 +586,14 @@ static int check_seq(struct svc *s, const char *valve_id, const char *client_id,
         return -EINVAL;
     }
     if (slot == NULL) {
-        slot = oldest; /* new client, or the least recently heard one is forgotten */
+        /* A new session: take a free slot, or evict the least recently heard one. */
+        slot = &s->clients[0];
+        for (size_t i = 0; i < MAX_CLIENTS && slot->id[0] != '\0'; i++)
+            if (s->clients[i].id[0] == '\0' || s->clients[i].last_ns < slot->last_ns)
+                slot = &s->clients[i];
         memset(slot, 0, sizeof(*slot));
         snprintf(slot->id, sizeof(slot->id), "%s", client_id);
+        slot->writer = writer;
     }
     slot->last_seq = seq;
     slot->last_ns = wall;
@@ -559,14 +620,15 @@ static void take_commands(struct svc *s)
             struct valve *v = find_valve(s, c->valve_id);
             if (v == NULL)
                 continue; /* another service's valve */
-            if (c->client_id[0] == '\0') {
-                write_ack(s, c->valve_id, c->client_id, c->seq, -EINVAL,
-                          "client_id: empty (1..64 characters identifying the sender)");
+            const uint64_t wr = info[i].publication_handle;
+            int code = check_client_id(c->client_id, reason, sizeof(reason));
+            if (code < 0) {
+                write_ack(s, c->valve_id, c->client_id, wr, c->seq, code, reason);
                 continue;
             }
-            int sq = check_seq(s, c->valve_id, c->client_id, c->seq, wall, reason, sizeof(reason));
+            int sq = check_seq(s, c->valve_id, c->client_id, wr, c->seq, wall, reason, sizeof(reason));
             if (sq < 0)
-                write_ack(s, c->valve_id, c->client_id, c->seq, -EINVAL, reason);
+                write_ack(s, c->valve_id, c->client_id, wr, c->seq, -EINVAL, reason);
             if (sq != 0)
                 continue;
             struct cmd_msg m;
@@ -575,9 +637,10 @@ static void take_commands(struct svc *s)
             m.cmd.position_mm = c->position_mm;
             m.cmd.valid_for_ms = c->valid_for_ms;
             m.cmd.seq = c->seq;
+            m.writer = wr;
             snprintf(m.client_id, sizeof(m.client_id), "%s", c->client_id);
             if (spsc_push(v->cmd_q, &m) < 0)
-                write_ack(s, c->valve_id, c->client_id, c->seq, -EBUSY,
+                write_ack(s, c->valve_id, c->client_id, wr, c->seq, -EBUSY,
                           "command queue full: the control loop is not keeping up; retry");
         }
         if (n < TAKE_BATCH)
@@ -599,18 +662,19 @@ static void take_experiments(struct svc *s)
             return;
         const ecav_ExperimentConfig *c = ptr;
         struct valve *v = info.valid_data ? find_valve(s, c->valve_id) : NULL;
-        if (v == NULL) {
+        /* A config some ecavd republished from its state file (this one after a restart, or another one
+         * serving a valve of the same id) is a record, never a request: no ecavd runs or answers it. */
+        if (v == NULL || strncmp(c->client_id, SERVICE_CLIENT_PREFIX, strlen(SERVICE_CLIENT_PREFIX)) == 0) {
             dds_return_loan(s->rd_exp, &ptr, n);
             continue;
         }
+        const uint64_t wr = info.publication_handle;
         struct exp_config ec;
         struct exp_runner *run = NULL;
         int code = 0;
-        if (c->client_id[0] == '\0') {
-            code = -EINVAL;
-            snprintf(reason, sizeof(reason), "client_id: empty (1..64 characters identifying the sender)");
-        } else if ((code = check_seq(s, c->valve_id, c->client_id, c->seq, wall, reason, sizeof(reason))) !=
-                   0) {
+        if ((code = check_client_id(c->client_id, reason, sizeof(reason))) < 0) {
+        } else if ((code = check_seq(s, c->valve_id, c->client_id, wr, c->seq, wall, reason,
+                                     sizeof(reason))) != 0) {
             if (code > 0) { /* a resend of a config already taken: answered (or being answered) already */
                 dds_return_loan(s->rd_exp, &ptr, n);
                 continue;
@@ -627,17 +691,110 @@ static void take_experiments(struct svc *s)
         } else if ((code = exp_create(&ec, &v->cc, v->info.valve_type, &run)) < 0) {
             snprintf(reason, sizeof(reason), "experiment: cannot create the run (%s)", strerror(-code));
         } else {
-            struct exp_msg m = {.run = run, .seq = c->seq};
+            struct exp_msg m = {.run = run, .seq = c->seq, .writer = wr};
             snprintf(m.client_id, sizeof(m.client_id), "%s", c->client_id);
             if (spsc_push(v->exp_q, &m) < 0) {
                 exp_destroy(run);
                 code = -EBUSY;
                 snprintf(reason, sizeof(reason), "experiment: another config is waiting to start; retry");
+            } else {
+                /* exp_q holds at most 4: a slot is free unless the loop has not acked 4 earlier ones. */
+                struct pending_exp *pe = &v->pending[0];
+                for (size_t k = 0; k < sizeof(v->pending) / sizeof(v->pending[0]); k++)
+                    if (!v->pending[k].used) {
+                        pe = &v->pending[k];
+                        break;
+                    }
+                *pe = (struct pending_exp){.used = true, .writer = wr, .seq = c->seq, .cfg = ec};
             }
         }
         if (code < 0)
-            write_ack(s, c->valve_id, c->client_id, c->seq, code, reason);
+            write_ack(s, c->valve_id, c->client_id, wr, c->seq, code, reason);
         dds_return_loan(s->rd_exp, &ptr, n);
+    }
+}
+
+/* ecav/settings: the drive of one valve changed at run time. Checked here (client, seq, every field against
+ * the valve's limits), applied by the loop (which refuses it while an experiment owns the drive) and acked
+ * there; drain_events then publishes and saves it. A NaN field keeps the value in effect. */
+static void take_settings(struct svc *s)
+{
+    char reason[161];
+    int64_t wall = now_ns();
+    for (;;) {
+        ecav_Settings st;
+        void *ptr = &st;
+        dds_sample_info_t info;
+        if (dds_take(s->rd_settings, &ptr, &info, 1, 1) <= 0)
+            return;
+        struct valve *v = info.valid_data ? find_valve(s, st.valve_id) : NULL;
+        if (v == NULL)
+            continue;
+        const uint64_t wr = info.publication_handle;
+        int code = check_client_id(st.client_id, reason, sizeof(reason));
+        if (code == 0 &&
+            (code = check_seq(s, st.valve_id, st.client_id, wr, st.seq, wall, reason, sizeof(reason))) > 0)
+            continue; /* a resend: answered already (or about to be) */
+        struct cmd_msg m;
+        memset(&m, 0, sizeof(m));
+        if (code == 0) {
+            /* v->cc.drive is the drive in effect: only this thread changes it, after the loop applied it. */
+            const double in[] = {st.drive.peak_v, st.drive.hold_v, st.drive.peak_ms, st.drive.reverse_peak_ms,
+                                 st.drive.disk_rpm};
+            double *out[] = {&m.drive.peak_v, &m.drive.hold_v, &m.drive.peak_ms, &m.drive.reverse_peak_ms,
+                             &m.drive.disk_rpm};
+            const double cur[] = {v->cc.drive.peak_v, v->cc.drive.hold_v, v->cc.drive.peak_ms,
+                                  v->cc.drive.reverse_peak_ms, v->cc.drive.disk_rpm};
+            for (size_t k = 0; k < 5; k++)
+                *out[k] = isnan(in[k]) ? cur[k] : in[k];
+            code = ctl_drive_validate(&m.drive, &v->cc.limits, reason, sizeof(reason));
+        }
+        if (code == 0) {
+            m.set_drive = true;
+            m.cmd.seq = st.seq;
+            m.writer = wr;
+            snprintf(m.client_id, sizeof(m.client_id), "%s", st.client_id);
+            if (spsc_push(v->cmd_q, &m) < 0) {
+                code = -EBUSY;
+                snprintf(reason, sizeof(reason),
+                         "command queue full: the control loop is not keeping up; retry");
+            }
+        }
+        if (code < 0)
+            write_ack(s, st.valve_id, st.client_id, wr, st.seq, code, reason);
+    }
+}
+
+/* ---------------------------------------------------------------- state file (DDS thread) */
+
+static void save_state(struct svc *s)
+{
+    char err[400];
+    if (s->cfg.state_file[0] != '\0' && state_save(s->cfg.state_file, &s->state, err, sizeof(err)) < 0)
+        fprintf(stderr, "ecavd: state file not saved: %s\n", err);
+}
+
+/* The saved experiment configs, published again (transient-local: late joiners see what each valve last
+ * accepted) with the reserved client_id prefix, so that nothing runs them. */
+static void republish_experiments(struct svc *s)
+{
+    for (size_t i = 0; i < s->nvalves; i++) {
+        struct state_valve *sv = state_valve_find(&s->state, s->valves[i].id, false);
+        if (sv == NULL || !sv->have_experiment)
+            continue;
+        ecav_ExperimentConfig msg;
+        if (exp_config_to_idl(&sv->experiment, &msg) < 0) {
+            fprintf(stderr, "ecavd: valve %s: saved experiment config not republished: out of memory\n",
+                    sv->id);
+            continue;
+        }
+        snprintf(msg.client_id, sizeof(msg.client_id), "%sstate:%.50s", SERVICE_CLIENT_PREFIX,
+                 sv->experiment.client_id);
+        dds_return_t rc = dds_write(s->wr_expcfg, &msg);
+        if (rc < 0)
+            fprintf(stderr, "ecavd: valve %s: republishing experiment config %s: %s\n", sv->id, msg.run_id,
+                    dds_strretcode(rc));
+        ecav_ExperimentConfig_free(&msg, DDS_FREE_CONTENTS);
     }
 }
 
@@ -738,12 +895,45 @@ static void publish_status(struct svc *s, struct valve *v, int64_t wall)
     v->status_next_ns = wall + (int64_t)s->cfg.status_heartbeat_ms * 1000000;
 }
 
+static void set_status_drive(struct valve *v, const struct ctl_drive_settings *d, const char *client_id)
+{
+    ecav_Status *st = &v->status;
+    st->drive.peak_v = d->peak_v;
+    st->drive.hold_v = d->hold_v;
+    st->drive.peak_ms = d->peak_ms;
+    st->drive.reverse_peak_ms = d->reverse_peak_ms;
+    st->drive.disk_rpm = d->disk_rpm;
+    snprintf(st->drive_client_id, sizeof(st->drive_client_id), "%s", client_id);
+    v->status_dirty = true;
+}
+
 static void drain_events(struct svc *s, struct valve *v)
 {
     struct event_msg ev;
     while (spsc_pop(v->ev_q, &ev) == 0) {
         if (ev.type == EV_ACK) {
-            write_ack(s, v->id, ev.client_id, ev.seq, ev.code, ev.reason);
+            write_ack(s, v->id, ev.client_id, ev.writer, ev.seq, ev.code, ev.reason);
+            struct state_valve *sv = NULL;
+            struct pending_exp *pe = NULL;
+            for (size_t k = 0; ev.experiment && k < sizeof(v->pending) / sizeof(v->pending[0]); k++)
+                if (v->pending[k].used && v->pending[k].writer == ev.writer && v->pending[k].seq == ev.seq)
+                    pe = &v->pending[k];
+            if (pe != NULL)
+                pe->used = false;
+            if (ev.code == 0 && (ev.drive_changed || pe != NULL) &&
+                (sv = state_valve_find(&s->state, v->id, true)) != NULL) {
+                if (ev.drive_changed) {
+                    v->cc.drive = ev.drive;
+                    sv->have_drive = true;
+                    sv->drive = ev.drive;
+                    snprintf(sv->drive_client_id, sizeof(sv->drive_client_id), "%s", ev.client_id);
+                    set_status_drive(v, &ev.drive, ev.client_id);
+                } else {
+                    sv->have_experiment = true;
+                    sv->experiment = pe->cfg;
+                }
+                save_state(s);
+            }
             continue;
         }
         if (ev.type == EV_EXP_DONE) {
@@ -807,11 +997,13 @@ static void *dds_main(void *arg)
         s->watchdog_period_ns = (int64_t)wd_usec * 1000 / 2;
     for (size_t i = 0; i < s->nvalves; i++)
         publish_status(s, &s->valves[i], now_ns());
+    republish_experiments(s);
     sd_notify(0, "READY=1");
     while (!atomic_load_explicit(&s->loop_done, memory_order_acquire)) {
         (void)dds_waitset_wait(s->waitset, NULL, 0, DDS_POLL_NS);
         take_commands(s);
         take_experiments(s);
+        take_settings(s);
         dds_service_round(s);
         watchdog_round(s);
     }
@@ -896,6 +1088,34 @@ static int create_valve(struct svc *s, size_t index, char *err, size_t errlen)
     rc = ecav_config_apply_ctl(cfg, kv, nkv, &cc, err, errlen);
     if (rc < 0)
         goto out;
+    /* A drive an operator set at run time (ecav/settings) outlives a restart, if the limits still allow it.
+     */
+    const char *drive_by = "";
+    struct state_valve *sv = state_valve_find(&s->state, v->id, false);
+    if (sv != NULL && sv->have_drive) {
+        char why[160];
+        if (ctl_drive_validate(&sv->drive, &cc.limits, why, sizeof(why)) == 0) {
+            cc.drive = sv->drive;
+            drive_by = sv->drive_client_id;
+            fprintf(stderr,
+                    "ecavd: valve %s: drive from %s (set by %s): %.1f V / %.1f V, peak %.2f ms, reverse %.2f "
+                    "ms, %.0f rpm\n",
+                    v->id, cfg->state_file, sv->drive_client_id, cc.drive.peak_v, cc.drive.hold_v,
+                    cc.drive.peak_ms, cc.drive.reverse_peak_ms, cc.drive.disk_rpm);
+        } else {
+            fprintf(stderr, "ecavd: valve %s: saved drive in %s ignored (%s): using the config file's\n",
+                    v->id, cfg->state_file, why);
+            sv->have_drive = false;
+        }
+    }
+    if (sv != NULL && sv->have_experiment) {
+        char why[160];
+        if (exp_config_validate(&sv->experiment, &cc, why, sizeof(why)) < 0) {
+            fprintf(stderr, "ecavd: valve %s: saved experiment config in %s not republished (%s)\n", v->id,
+                    cfg->state_file, why);
+            sv->have_experiment = false;
+        }
+    }
     rc = ctl_create(&cc, &v->ctl);
     if (rc < 0) {
         snprintf(err, errlen, "valve %s: controller: %s", v->id, strerror(-rc));
@@ -910,6 +1130,7 @@ static int create_valve(struct svc *s, size_t index, char *err, size_t errlen)
     }
     v->cc = cc;
     init_status(v, &cc);
+    set_status_drive(v, &cc.drive, drive_by);
 out:
     free(kv);
     return rc;
@@ -951,8 +1172,17 @@ static int create_dds(struct svc *s, char *err, size_t errlen)
     q = ecav_qos(ECAV_T_EXPERIMENT_RESULT);
     s->wr_result = dds_create_writer(s->participant, s->t[ECAV_T_EXPERIMENT_RESULT], q, NULL);
     dds_delete_qos(q);
+    q = ecav_qos(ECAV_T_SETTINGS);
+    s->rd_settings = dds_create_reader(s->participant, s->t[ECAV_T_SETTINGS], q, NULL);
+    dds_delete_qos(q);
+    s->wr_expcfg = 0;
+    if (s->cfg.state_file[0] != '\0') {
+        q = ecav_qos(ECAV_T_EXPERIMENT_CONFIG);
+        s->wr_expcfg = dds_create_writer(s->participant, s->t[ECAV_T_EXPERIMENT_CONFIG], q, NULL);
+        dds_delete_qos(q);
+    }
     if (s->rd_cmd < 0 || s->wr_ack < 0 || s->wr_status < 0 || s->wr_tel < 0 || s->rd_exp < 0 ||
-        s->wr_result < 0) {
+        s->wr_result < 0 || s->rd_settings < 0 || s->wr_expcfg < 0) {
         snprintf(err, errlen, "DDS readers/writers: %s",
                  dds_strretcode(s->rd_cmd < 0   ? s->rd_cmd
                                 : s->wr_ack < 0 ? s->wr_ack
@@ -962,9 +1192,11 @@ static int create_dds(struct svc *s, char *err, size_t errlen)
     s->waitset = dds_create_waitset(s->participant);
     s->rc_cmd = dds_create_readcondition(s->rd_cmd, DDS_ANY_STATE);
     s->rc_exp = dds_create_readcondition(s->rd_exp, DDS_ANY_STATE);
-    if (s->waitset < 0 || s->rc_cmd < 0 || s->rc_exp < 0 ||
+    s->rc_settings = dds_create_readcondition(s->rd_settings, DDS_ANY_STATE);
+    if (s->waitset < 0 || s->rc_cmd < 0 || s->rc_exp < 0 || s->rc_settings < 0 ||
         dds_waitset_attach(s->waitset, s->rc_cmd, 0) < 0 ||
-        dds_waitset_attach(s->waitset, s->rc_exp, 1) < 0) {
+        dds_waitset_attach(s->waitset, s->rc_exp, 1) < 0 ||
+        dds_waitset_attach(s->waitset, s->rc_settings, 2) < 0) {
         snprintf(err, errlen, "DDS waitset: cannot create");
         return -EIO;
     }
@@ -983,6 +1215,15 @@ int svc_create(const struct ecav_config *cfg, struct svc **ret, char *err, size_
     s->period_ns = (int64_t)llround(1e9 / cfg->rate_hz);
     s->nvalves = ecav_config_nvalves(cfg);
     int rc = 0;
+    if (cfg->state_file[0] != '\0') {
+        /* A state file that cannot be read is reported and replaced at the next change, never fatal: the
+         * valve starts DISARMED with the config file's drive either way. */
+        char why[400];
+        int lrc = state_load(cfg->state_file, &s->state, why, sizeof(why));
+        if (lrc < 0 && lrc != -ENOENT)
+            fprintf(stderr, "ecavd: state file ignored: %s\n", why);
+        /* Entries of valves this config does not serve are kept and saved back unchanged. */
+    }
     for (size_t i = 0; i < s->nvalves; i++) {
         rc = create_valve(s, i, err, errlen);
         if (rc < 0) {

@@ -12,6 +12,7 @@ FAILS=0
 CHECKS=0
 
 cleanup() {
+    [ -n "${RAWS_PID:-}" ] && kill "$RAWS_PID" 2>/dev/null
     [ -n "$MON_PID" ] && kill "$MON_PID" 2>/dev/null
     [ -n "$DAEMON_PID" ] && kill -TERM "$DAEMON_PID" 2>/dev/null && wait "$DAEMON_PID" 2>/dev/null
     if [ "$FAILS" -eq 0 ]; then rm -rf "$WORK"; else echo "kept $WORK for inspection"; fi
@@ -39,7 +40,8 @@ ctl() { "$ECAVCTL" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --timeout 1
 RT_ARGS=()
 [ "$(id -u)" -eq 0 ] && RT_ARGS=(--set loop.sched_fifo=true --set loop.priority=60)
 start_daemon() {
-    "$ECAVD" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --set loop.overrun_fault_ms=1000 "${RT_ARGS[@]}" \
+    "$ECAVD" --domain "$ECAV_DOMAIN" --valve-id "${VALVE:-v1}" --set loop.overrun_fault_ms=1000 \
+        --set loop.stats_warmup_ms=0 "${RT_ARGS[@]}" \
         "$@" >"$WORK/ecavd.log" 2>&1 &
     DAEMON_PID=$!
     for _ in $(seq 1 100); do
@@ -95,3 +97,26 @@ status_field() { ctl --json status | jq -r ".$1"; }
 state_is() { test "$(status_field state)" = "$1"; }
 # last_is FILE NAME OP VALUE: the latest recorded sample satisfies the comparison (for wait_until).
 last_is() { local v; v=$(last "$1" "$2"); [ -n "$v" ] && fcmp "$v" "$3" "$4"; }
+
+# One rawcmd sender session for the whole test (ecavd orders seqs per DDS writer and client_id: a new rawcmd
+# process is a new session). raws VALVE CLIENT SEQ KIND POSITION_MM VALID_FOR_MS prints the answer:
+# "CODE REASON", "none" (no ack within 5 s) or "write-refused RC".
+raws_start() {
+    coproc RAWS { exec "$ECAV_RAWCMD" "$ECAV_DOMAIN" --session 2>&1; }
+}
+pct() { # %XX-escape every byte outside [A-Za-z0-9._@:-]; "" becomes "%"
+    local s=$1 out="" i ch
+    if [ -z "$s" ]; then printf '%%'; return; fi
+    local LC_ALL=C
+    for ((i = 0; i < ${#s}; i++)); do
+        ch=${s:i:1}
+        case $ch in [A-Za-z0-9._@:-]) out+=$ch ;; *) out+=$(printf '%%%02X' "'$ch") ;; esac
+    done
+    printf '%s' "$out"
+}
+raws() {
+    local v=$1 c=$2 line=""; shift 2
+    printf '%s %s %s\n' "$(pct "$v")" "$(pct "$c")" "$*" >&"${RAWS[1]}"
+    IFS= read -r -t 20 line <&"${RAWS[0]}" || line="rawcmd-session-gone"
+    printf '%s\n' "$line"
+}

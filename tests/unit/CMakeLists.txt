@@ -5,6 +5,7 @@ endif()
 
 ecav_add_test(NAME unit_config SOURCES test_config.c LIBS ecav_core PkgConfig::CMOCKA LABELS unit TIMEOUT 30)
 set_tests_properties(unit_config PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/data)
+ecav_add_test(NAME unit_state SOURCES test_state.c LIBS ecav_core PkgConfig::CMOCKA LABELS unit TIMEOUT 30)
 ecav_add_test(NAME unit_spsc SOURCES test_spsc.c LIBS ecav_core PkgConfig::CMOCKA Threads::Threads
               LABELS unit TIMEOUT 60)
 

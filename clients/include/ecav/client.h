@@ -120,6 +120,15 @@ ECAV_CLIENT_MUST_CHECK int ecav_client_send_command(struct ecav_client *c, ecav_
                                                     double position_mm, uint32_t valid_for_ms, int timeout_ms,
                                                     ecav_CommandAck *ret_ack);
 
+/* Change the valve's peak-and-hold drive at run time (ecav/settings) and wait for its ack. A NaN field keeps
+ * the value in effect; the service checks the result against its [limits], refuses it (-EBUSY) while an
+ * experiment runs, applies it from the next switching phase, reports it in Status.drive and keeps it across
+ * its restarts (state file). The settings writer is created on the first call, and the service may take a
+ * moment to match it: -ENOTCONN then means "no service reader yet" (retry, or wait). Returns as
+ * ecav_client_send_command; uses up one seq. */
+ECAV_CLIENT_MUST_CHECK int ecav_client_set_drive(struct ecav_client *c, const ecav_DriveSettings *drive,
+                                                 int timeout_ms, ecav_CommandAck *ret_ack);
+
 /* The seq the next command will carry. */
 uint32_t ecav_client_next_seq(const struct ecav_client *c);
 

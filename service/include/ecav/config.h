@@ -20,6 +20,7 @@
 
 #define ECAV_CONFIG_MAX_KV     256
 #define ECAV_CONFIG_MAX_VALVES 16
+#define ECAV_CONFIG_PATH_MAX   256
 
 struct ecav_config {
     char path[256]; /* file the settings came from ("" when none) */
@@ -49,6 +50,10 @@ struct ecav_config {
     int32_t cpu_dma_latency_us; /* hold /dev/cpu_dma_latency at this while running, -1 leave alone */
     int32_t dds_priority;       /* SCHED_FIFO priority of the DDS thread, 0 = SCHED_OTHER */
     double overrun_fault_ms;    /* a wake-up later than this after its deadline -> FAULT_LOOP_OVERRUN */
+    uint32_t stats_warmup_ms;   /* wake-up latency and overruns in Status count from this long after start */
+    /* [service] state_file: run-time drive changes and the last experiment config survive a restart here
+     * ("" none; written atomically, see service/state.h). */
+    char state_file[ECAV_CONFIG_PATH_MAX];
     /* Everything else, in file order: controller sections and backend sections. */
     struct ecav_kv kv[ECAV_CONFIG_MAX_KV];
     size_t nkv;
