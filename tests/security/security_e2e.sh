@@ -3,6 +3,7 @@
 # permissions CA, identities ecavd / operator / observer), each process given its identity by CYCLONEDDS_URI
 # (the loopback profile followed by the identity's Security fragment). Checks:
 #   - the operator commands the valve (arm, open accepted, its ecavmon sees the stroke reached)
+#   - the operator changes the drive (ecav/settings); the observer cannot (refused locally, exit 4)
 #   - the observer reads status and telemetry, but cannot command: its command writer is refused by its own
 #     permissions (ecavctl exit 4, nothing is sent) and Status shows no command of the observer applied
 #   - a participant without credentials matches nothing (ecavctl exit 3, ecavmon gets no telemetry)
@@ -107,6 +108,8 @@ wait_until 3 pos ">=" 3.9
 p=$(last "$WORK/tel.csv" position_mm)
 check "operator's ecavmon: the poppet reached the 4 mm stroke (got $p)" fcmp "$p" ">=" 3.9
 check "operator: close accepted" ctl close
+check "operator: drive change (ecav/settings) accepted" ctl drive --peak-ms 10
+check "  and in effect (Status.drive.peak_ms $(status_field drive.peak_ms))" test "$(status_field drive.peak_ms)" = 10
 sleep 0.4
 js=$(ctl --json status)
 seq0=$(jq -r .last_seq <<<"$js")
@@ -132,6 +135,11 @@ check "observer: open refused by its own permissions, nothing sent (exit 4)" tes
 out=$(ctl_as observer --timeout 3000 estop 2>&1)
 rc=$?
 check "observer: estop refused as well (exit $rc)" test $rc -eq 4
+out=$(ctl_as observer --timeout 3000 drive --peak-ms 6 2>&1)
+rc=$?
+echo "    observer drive: exit $rc: $out"
+check "observer: drive change refused by its own permissions (exit 4)" test $rc -eq 4
+check "  and the drive is still the operator's (peak $(status_field drive.peak_ms) ms)" test "$(status_field drive.peak_ms)" = 10
 
 # --- no credentials
 ctl_as none --timeout 2000 status >/dev/null 2>&1
