@@ -2,6 +2,7 @@
 add_library(ecav_sim STATIC
   sim_params.c
   sim_model.c
+  sim_fftable.c
   sim.c
   sim_metrics.c
   backend_sim.c
@@ -15,8 +16,8 @@ target_link_libraries(ecav_sim
 set_target_properties(ecav_sim PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(ecav::sim ALIAS ecav_sim)
 
-add_executable(ecav-sim ecav_sim_main.c tool_run.c tool_sweep.c tool_plot.c tool_pq.c)
+add_executable(ecav-sim ecav_sim_main.c tool_run.c tool_sweep.c tool_plot.c tool_pq.c tool_fftable.c)
 ecav_target_defaults(ecav-sim)
 target_link_libraries(ecav-sim PRIVATE ecav_sim m)
 install(TARGETS ecav-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(DIRECTORY params/ DESTINATION ${CMAKE_INSTALL_DATADIR}/ecav/sim/params FILES_MATCHING PATTERN "*.ini")
+install(DIRECTORY params/ DESTINATION ${CMAKE_INSTALL_DATADIR}/ecav/sim/params FILES_MATCHING PATTERN "*.ini" PATTERN "*.csv")

@@ -7,6 +7,7 @@
  *            [--dump-params] [--plot FILE.png] [--sequencer bench|ctl]
  *   ecav-sim --pq [--params FILE] [--hold-mm 5.6] [--flows 1:33:1] [--out FILE.csv]
  *   ecav-sim --bench
+ *   ecav-sim ff-table [--params FILE] [--dp-bar LIST] [--x-mm LIST] [--out FILE.csv]   (tool_fftable.c)
  *   ecav-sim sweep --grid KEY=V1,V2,... ... --out FILE.csv [--jobs N]   (tool_sweep.c)
  *
  * Default drive: open at 1 ms. The metric signal is the position (poppet, actuator) or the A-B pressure
@@ -34,6 +35,8 @@ static void usage(FILE *f)
         "                [--json] [--dump-params] [--plot FILE.png] [--sequencer bench|ctl]\n"
         "       ecav-sim --pq [--params FILE] [--set ...] [--hold-mm 5.6] [--flows LO:HI:STEP] [--out FILE]\n"
         "       ecav-sim --bench\n"
+        "       ecav-sim ff-table [--params FILE] [--set ...] [--dp-bar LIST] [--x-mm LIST] [--out "
+        "FILE.csv]\n"
         "       ecav-sim sweep --grid KEY=V1,V2,... [--grid ...]... --out FILE.csv [--jobs N] (sweep "
         "--help)\n");
 }
@@ -243,6 +246,8 @@ int main(int argc, char **argv)
 
     if (argc > 1 && strcmp(argv[1], "sweep") == 0)
         return tool_sweep_main(argc - 1, argv + 1);
+    if (argc > 1 && strcmp(argv[1], "ff-table") == 0)
+        return tool_fftable_main(argc - 1, argv + 1);
     tool_setup_default(&su);
     while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
         switch (c) {

@@ -220,6 +220,8 @@ int sim_create(const struct sim_params *p, struct sim **ret_sim)
         return -EINVAL;
     if (p->v[SP_M_XMIN] >= p->v[SP_M_XMAX])
         return -EINVAL;
+    if (p->ff_model == SIM_FF_TABLE && p->ff.n_x == 0)
+        return -EINVAL;
     s = calloc(1, sizeof(*s));
     if (!s)
         return -ENOMEM;
@@ -461,6 +463,22 @@ int sim_set_coil_fault(struct sim *s, enum sim_coil coil, enum sim_coil_fault f)
         return -EINVAL;
     }
     s->have_input = 0; /* the next step reinitialises: the right-hand side changed */
+    return 0;
+}
+
+int sim_set_position(struct sim *s, double x_mm)
+{
+    double *y;
+
+    if (!s || !isfinite(x_mm) || x_mm * 1e-3 < s->model.xmin || x_mm * 1e-3 > s->model.xmax)
+        return -EINVAL;
+    if (s->failed)
+        return -EIO;
+    y = N_VGetArrayPointer(s->y_good);
+    y[Y_X] = x_mm * 1e-3;
+    y[Y_V] = 0.0;
+    N_VScale(1.0, s->y_good, s->y);
+    s->have_input = 0; /* the next step restarts CVODE from this state */
     return 0;
 }
 

@@ -12,7 +12,10 @@
  * between the coils (4.3.2); the actuator's own motion through the fluid leaves F = -2 faces mu pi R_core^2 /
  * h * v (Eq 4.22). mechanics  m x'' = F_0 + F_1 + F_spring + F_friction + F_flow + F_wall + F_visc - m g
  * (Eq 4.29) hydraulics pressure nodes C dp/dt = sum of flows; orifices Eq 4.7-4.10 blended; leakage Eq 4.11.
+ * flow force  Manring's steady form (Eq 4.16-4.20) or the lookup table f(dp, x) (Eq 4.13, sim_fftable.h);
+ * poppet flow path 1 or 2 (hyd.flow_path: which port the pump feeds, each way its discharge coefficient).
  */
+#include <errno.h>
 #include <math.h>
 #include <stddef.h>
 
@@ -141,6 +144,8 @@ void model_init(struct model *m, const struct sim_params *p)
     m->acc_p0 = v[SP_H_ACCP] * BAR;
     m->seat_d = v[SP_PO_D] * 1e-3;
     m->amax = v[SP_PO_AMAX] * 1e-6;
+    m->cd2 = v[SP_PO_CD2];
+    m->path_dir = v[SP_H_PATH] == 2.0 ? -1.0 : 1.0;
     mu_oil = m->nu * m->rho;
     {
         double h = v[SP_PO_LGAP] * 1e-6;
@@ -149,6 +154,7 @@ void model_init(struct model *m, const struct sim_params *p)
     }
     m->ff_gain = v[SP_FF_GAIN];
     m->ff_cos = cos(v[SP_FF_ANGLE] * M_PI / 180.0);
+    m->fft = p->ff_model == SIM_FF_TABLE && p->ff.n_x > 0 ? &p->ff : NULL;
     m->spl_w = v[SP_SPL_W] * 1e-3;
     m->spl_db = v[SP_SPL_DB] * 1e-3;
     m->spl_kleak = v[SP_SPL_LEAK] * LPM / BAR;
@@ -168,6 +174,45 @@ double sim_flow_force_n(double gain, double rho_kg_m3, double q_m3_s, double are
 static inline double flow_force(const struct model *m, double q, double a)
 {
     return m->ff_gain * m->rho * q * q * m->ff_cos / (a + 1e-12);
+}
+
+/* Steady flow force (closing positive) on one metering edge with opening `opening` (m), pressure drop dp
+ * (Pa) in the direction of flow path 1, carrying q through area a: the table when one is selected, else
+ * Manring's form. */
+static inline double edge_flow_force(const struct model *m, double dp, double opening, double q, double a)
+{
+    if (m->fft)
+        return ff_table_eval(m->fft, dp, opening);
+    return flow_force(m, q, a);
+}
+
+/* Poppet orifice flow from port 1 to port 2 (the direction of flow path 1) for dp12 = p_1 - p_2: the
+ * discharge coefficient is hyd.cd for flow on path 1 and poppet.cd_path2 for flow on path 2, blended over
+ * 0.01 bar through zero flow (where the flow, and so the switch, vanishes). */
+static inline double poppet_flow(const struct model *m, double a, double dh, double dp12)
+{
+    double cd = 0.5 * (m->cd + m->cd2) + 0.5 * (m->cd - m->cd2) * tanh(dp12 / 1e3);
+
+    return sim_orifice_flow(cd, a, dh, dp12, m->rho, m->nu, m->recr);
+}
+
+/* The poppet's opening above the seat at position x, rounded over 1 um (sim_poppet_flow_force_n() documents
+ * the formula). */
+static inline double poppet_opening(const struct model *m, double x)
+{
+    return pos(x - m->xmin, 1e-6);
+}
+
+/* The poppet's metering edge at opening xo: flow area (Eq 4.15, smoothly limited at A_max) and hydraulic
+ * diameter (Eq 4.8, annulus of width xo). */
+static inline void poppet_edge(const struct model *m, double xo, double *ret_a, double *ret_dh)
+{
+    double alin = M_PI * m->seat_d * xo;
+    double r = alin / m->amax;
+    double a = alin / sqrt(sqrt(1.0 + r * r * r * r)); /* smooth min(pi d x, A_max) */
+
+    *ret_a = a;
+    *ret_dh = 2.0 * a / (M_PI * m->seat_d);
 }
 
 /* Hydraulic capacitance of a node, m^3/Pa; the accumulator (isothermal gas) adds V0 p0 / p^2 above its
@@ -244,16 +289,18 @@ int model_rhs(const struct model *m, const struct model_input *in, const double 
         q_relief = m->k_relief * pos(ps - prel, 0.05 * BAR);
 
         if (m->valve == SIM_POPPET) {
-            double xo = pos(x - m->xmin, 1e-6);
-            double alin = M_PI * m->seat_d * xo;
-            double r = alin / m->amax;
-            double a = alin / sqrt(sqrt(1.0 + r * r * r * r)); /* smooth min(pi d x, A_max) */
-            double dh = 2.0 * a / (M_PI * m->seat_d);          /* Eq 4.8, annulus of width x */
-            double qv = orifice(m, a, dh, ps - pa);
-            double ql = m->k_leak * (ps - pa);
-            double qload = orifice(m, a_load, dh_load, pa);
+            double xo, a, dh, qv, ql, qload;
 
-            f_flow = -flow_force(m, qv, a);
+            /* The pump node (ps) feeds port 1 on flow path 1 and port 2 on path 2 (the bench's hoses
+             * swapped, Figure 6.6); the load node (pa) is the other port. dp12 = p_port1 - p_port2. */
+            double dp12 = m->path_dir * (ps - pa);
+
+            xo = poppet_opening(m, x);
+            poppet_edge(m, xo, &a, &dh);
+            qv = m->path_dir * poppet_flow(m, a, dh, dp12); /* pump node -> load node */
+            ql = m->k_leak * (ps - pa);
+            qload = orifice(m, a_load, dh_load, pa);
+            f_flow = -edge_flow_force(m, dp12, xo, qv, a);
             q_meter = qv + ql;
             ydot[Y_PS] = (in->q_pump - qv - ql - q_relief) / capacitance(m, m->vs, ps, 1);
             ydot[Y_PA] = (qv + ql - qload) / capacitance(m, m->va, pa, 0);
@@ -268,8 +315,8 @@ int model_rhs(const struct model *m, const struct model_input *in, const double 
             double kl = m->spl_kleak;
             double qload = orifice(m, a_load, dh_load, pa - pb);
 
-            f_flow = -flow_force(m, q_pa, ap) - flow_force(m, q_bt, ap) + flow_force(m, q_pb, an) +
-                     flow_force(m, q_at, an);
+            f_flow = -edge_flow_force(m, ps - pa, xp, q_pa, ap) - edge_flow_force(m, pb, xp, q_bt, ap) +
+                     edge_flow_force(m, ps - pb, xn, q_pb, an) + edge_flow_force(m, pa, xn, q_at, an);
             q_meter = q_pa + q_pb + kl * (2.0 * ps - pa - pb);
             ydot[Y_PS] = (in->q_pump - q_meter - q_relief) / capacitance(m, m->vs, ps, 1);
             ydot[Y_PA] = (q_pa + kl * (ps - pa) - q_at - kl * pa - qload) / capacitance(m, m->va, pa, 0);
@@ -303,5 +350,26 @@ int model_rhs(const struct model *m, const struct model_input *in, const double 
         d->q_meter = q_meter;
         d->q_relief = q_relief;
     }
+    return 0;
+}
+
+int sim_poppet_flow_force_n(const struct sim_params *p, enum sim_ff_model model, double dp_bar,
+                            double opening_mm, double *ret_n)
+{
+    struct model m;
+    double a, dh, q, dp = dp_bar * BAR, xo = opening_mm * 1e-3;
+
+    if (!p || !ret_n || p->valve != SIM_POPPET || !isfinite(dp_bar) || !isfinite(opening_mm) ||
+        opening_mm < 0.0)
+        return -EINVAL;
+    if (model == SIM_FF_TABLE && p->ff.n_x == 0)
+        return -ENOENT;
+    if (model != SIM_FF_TABLE && model != SIM_FF_MANRING)
+        return -EINVAL;
+    model_init(&m, p);
+    m.fft = model == SIM_FF_TABLE ? &p->ff : NULL;
+    poppet_edge(&m, xo, &a, &dh);
+    q = poppet_flow(&m, a, dh, dp);
+    *ret_n = edge_flow_force(&m, dp, xo, q, a);
     return 0;
 }

@@ -3,6 +3,7 @@
 #define ECAV_SIM_MODEL_H
 
 #include "ecav/sim.h"
+#include "sim_fftable.h"
 
 /* State vector layout. */
 enum {
@@ -47,7 +48,11 @@ struct model {
     double relief_ovr, k_relief;
     double load_area, vs, va, vb, acc_v0, acc_p0;
     double seat_d, amax, k_leak;
+    double cd2;      /* poppet: discharge coefficient for flow on path 2 (port 2 -> port 1) */
+    double path_dir; /* poppet: +1 flow path 1 (the pump node feeds port 1), -1 path 2 (it feeds port 2) */
     double ff_gain, ff_cos;
+    const struct ff_table *fft; /* flowforce.model = table: the table (inside the sim_params given to
+                                 * model_init, which must outlive the model); NULL: Manring */
     double spl_w, spl_db, spl_kleak;
 };
 

@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <limits.h>
 
 #include "sim_params.h"
 
@@ -135,7 +136,53 @@ static int parse_double(const char *s, double *ret)
     return 0;
 }
 
-int sim_params_set(struct sim_params *p, const char *name, const char *value, char *err, size_t errlen)
+enum sim_ff_model sim_params_ff_model(const struct sim_params *p)
+{
+    return p->ff_model;
+}
+
+const char *sim_params_ff_table(const struct sim_params *p)
+{
+    return p->ff.n_x > 0 ? p->ff_path : NULL;
+}
+
+/* flowforce.table = PATH: resolve against base_dir (the parameter file's folder; NULL = working directory),
+ * load and check the table, keep its real path for sim_params_write(). */
+static int set_ff_table(struct sim_params *p, const char *value, const char *base_dir, char *err,
+                        size_t errlen)
+{
+    char path[SIM_FF_PATH_MAX], real[PATH_MAX], msg[512];
+    int rc, n;
+
+    if (value[0] == '\0') {
+        set_err(err, errlen, "flowforce.table: allowed the path of a CSV table (format: sim/README.md)");
+        return -EINVAL;
+    }
+    if (value[0] == '/' || !base_dir || !base_dir[0])
+        n = snprintf(path, sizeof(path), "%s", value);
+    else
+        n = snprintf(path, sizeof(path), "%s/%s", base_dir, value);
+    if (n < 0 || (size_t)n >= sizeof(path)) {
+        set_err(err, errlen, "flowforce.table: \"%s\": path longer than %d characters", value,
+                SIM_FF_PATH_MAX - 1);
+        return -ENAMETOOLONG;
+    }
+    rc = ff_table_load(path, &p->ff, msg, sizeof(msg));
+    if (rc < 0) {
+        set_err(err, errlen, "flowforce.table: %s", msg);
+        return rc;
+    }
+    if (!realpath(path, real) || strlen(real) >= sizeof(p->ff_path))
+        snprintf(p->ff_path, sizeof(p->ff_path), "%s", path);
+    else
+        memcpy(p->ff_path, real, strlen(real) + 1);
+    return 0;
+}
+
+/* sim_params_set() with the folder relative table paths start from; pending_table: a flowforce.table is
+ * still to come in the same file, so flowforce.model = table may precede it. */
+static int params_set(struct sim_params *p, const char *name, const char *value, const char *base_dir,
+                      int pending_table, char *err, size_t errlen)
 {
     const struct param_desc *d;
     double x;
@@ -143,6 +190,26 @@ int sim_params_set(struct sim_params *p, const char *name, const char *value, ch
 
     if (!p || !name || !value)
         return -EINVAL;
+    if (strcmp(name, "flowforce.table") == 0)
+        return set_ff_table(p, value, base_dir, err, errlen);
+    if (strcmp(name, "flowforce.model") == 0) {
+        if (strcasecmp(value, "manring") == 0) {
+            p->ff_model = SIM_FF_MANRING;
+        } else if (strcasecmp(value, "table") == 0) {
+            if (p->ff.n_x == 0 && !pending_table) {
+                set_err(
+                    err, errlen,
+                    "flowforce.model: \"table\" needs a table: set flowforce.table = PATH first (or in the "
+                    "same parameter file)");
+                return -EINVAL;
+            }
+            p->ff_model = SIM_FF_TABLE;
+        } else {
+            set_err(err, errlen, "flowforce.model: \"%s\": allowed manring, table", value);
+            return -EINVAL;
+        }
+        return 0;
+    }
     if (strcmp(name, "model.valve") == 0) {
         enum sim_valve v;
         if (sim_valve_parse(value, &v) < 0) {
@@ -167,12 +234,21 @@ int sim_params_set(struct sim_params *p, const char *name, const char *value, ch
         set_err(err, errlen, "%s: \"%s\": allowed a number %g .. %g %s", name, value, d->lo, d->hi, d->unit);
         return -EINVAL;
     }
+    if (i == SP_H_PATH && x != 1.0 && x != 2.0) {
+        set_err(err, errlen, "%s: \"%s\": allowed 1 or 2", name, value);
+        return -EINVAL;
+    }
     p->v[i] = x;
     if (p->v[SP_M_XMIN] >= p->v[SP_M_XMAX] && (i == SP_M_XMIN || i == SP_M_XMAX)) {
         set_err(err, errlen, "%s: \"%s\": allowed mech.stroke_min_mm < mech.stroke_max_mm", name, value);
         return -EINVAL;
     }
     return 0;
+}
+
+int sim_params_set(struct sim_params *p, const char *name, const char *value, char *err, size_t errlen)
+{
+    return params_set(p, name, value, NULL, 0, err, errlen);
 }
 
 int sim_params_get(const struct sim_params *p, const char *name, double *ret_value)
@@ -187,10 +263,12 @@ int sim_params_get(const struct sim_params *p, const char *name, double *ret_val
 
 struct load_ctx {
     struct sim_params *p;
-    int want_valve_only; /* pass 1: only look for [model] valve */
+    const char *base_dir; /* folder of the file: relative table paths start there */
+    int want_valve_only;  /* pass 1: only look for [model] valve (and whether a flowforce.table follows) */
     int found_valve;
+    int has_table; /* the file sets flowforce.table */
     enum sim_valve valve;
-    char msg[256];
+    char msg[1024];
     int rc;
 };
 
@@ -198,7 +276,7 @@ static int load_handler(void *user, const char *section, const char *key, const 
 {
     struct load_ctx *c = user;
     char name[160];
-    char msg[256];
+    char msg[1024];
     int rc;
 
     snprintf(name, sizeof(name), "%s.%s", section, key);
@@ -213,9 +291,11 @@ static int load_handler(void *user, const char *section, const char *key, const 
             }
             c->found_valve = 1;
         }
+        if (strcmp(name, "flowforce.table") == 0)
+            c->has_table = 1;
         return 1;
     }
-    rc = sim_params_set(c->p, name, value, msg, sizeof(msg));
+    rc = params_set(c->p, name, value, c->base_dir, c->has_table, msg, sizeof(msg));
     if (rc < 0) {
         if (!c->msg[0]) {
             memcpy(c->msg, msg, sizeof(msg));
@@ -231,11 +311,19 @@ int sim_params_load(const char *path, enum sim_valve v, struct sim_params **ret_
 {
     struct load_ctx c = {0};
     struct sim_params *p;
+    char dir[SIM_FF_PATH_MAX];
+    const char *slash;
     int line;
     int rc;
 
     if (!path || !ret_params)
         return -EINVAL;
+    slash = strrchr(path, '/');
+    if (slash && (size_t)(slash - path) < sizeof(dir)) {
+        memcpy(dir, path, (size_t)(slash - path));
+        dir[slash - path] = '\0';
+        c.base_dir = slash == path ? "/" : dir;
+    }
     c.want_valve_only = 1;
     line = ini_parse(path, load_handler, &c);
     if (line == -1) {
@@ -287,6 +375,16 @@ int sim_params_write(const struct sim_params *p, FILE *f)
             memcpy(section, d->name, n);
             section[n] = '\0';
             fprintf(f, "\n[%s]\n", section);
+        }
+        if (strcmp(section, "flowforce") == 0 && i == SP_FF_GAIN) {
+            fprintf(
+                f,
+                "model = %s ; manring | table: Manring's analytical steady flow force (Eq 4.16-4.20) or the "
+                "lookup table f(dp, x) of Eq 4.13\n",
+                p->ff_model == SIM_FF_TABLE ? "table" : "manring");
+            if (p->ff.n_x > 0)
+                fprintf(f, "table = %s ; CSV: dp_bar rows x x_mm columns, force in N, closing positive\n",
+                        p->ff_path);
         }
         fprintf(f, "%s = %.10g ; %s, %g .. %g; %s\n", dot + 1, p->v[i], d->unit, d->lo, d->hi, d->source);
     }

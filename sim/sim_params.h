@@ -3,6 +3,7 @@
 #define ECAV_SIM_PARAMS_H
 
 #include "ecav/sim.h"
+#include "sim_fftable.h"
 
 /* X(id, "section.key", unit, actuator, poppet, spool, min, max, source)
  * Values are in the unit of the key; the model converts to SI once at sim_create(). */
@@ -102,17 +103,22 @@
       "spool 6.7: accumulator on the supply line; assumed size (0 = none)")                                  \
     X(H_ACCP, "hyd.acc_precharge_bar", "bar", 10.0, 10.0, 10.0, 0.1, 250.0,                                  \
       "assumed: accumulator precharge")                                                                      \
+    X(H_PATH, "hyd.flow_path", "1", 1.0, 1.0, 1.0, 1.0, 2.0,                                                 \
+      "poppet, Figure 6.6: 1 = pump on port 1 (flow path 1), 2 = ports swapped (path 2); 1 or 2")            \
     X(PO_D, "poppet.seat_diameter_mm", "mm", 10.9, 10.9, 10.9, 1.0, 100.0,                                   \
       "6.5: 75 mm^2 reached after 2.2 mm with A = pi d x (Eq 4.15)")                                         \
     X(PO_AMAX, "poppet.area_max_mm2", "mm^2", 75.0, 75.0, 75.0, 0.1, 10000.0,                                \
       "6.5: rod/seat area limits the flow area at about 75 mm^2")                                            \
+    X(PO_CD2, "poppet.cd_path2", "1", 0.586, 0.586, 0.586, 0.05, 1.0,                                        \
+      "fitted, not predicted: hyd.cd * sqrt(0.97 / 1.05), the ratio of the path 1 / path 2 drops (Figure "   \
+      "6.7)")                                                                                                \
     X(PO_LGAP, "poppet.leak_gap_um", "um", 20.0, 20.0, 20.0, 0.0, 500.0,                                     \
       "assumed: design radial clearance of the poppet wall (Eq 4.11); 109 um gives the 3.2 L/min of 6.5.1")  \
     X(PO_LD, "poppet.leak_diameter_mm", "mm", 12.7, 12.7, 12.7, 1.0, 100.0, "5.2.3: 0.5 in poppet stock")    \
     X(PO_LL, "poppet.leak_length_mm", "mm", 10.0, 10.0, 10.0, 0.1, 1000.0, "assumed: sealing length")        \
     X(FF_GAIN, "flowforce.gain", "1", 0.0, 3.1, 1.0, 0.0, 10.0,                                              \
-      "Manring steady flow force times this; 3.1 matches the CFD peak of Figure 4.5 (45 N at 0.16 mm, 100 "  \
-      "bar); 0 disables")                                                                                    \
+      "Manring steady flow force times this (not the table); 3.1 matches the CFD peak of Figure 4.5 (45 N "  \
+      "at 0.16 mm, 100 bar); 0 disables")                                                                    \
     X(FF_ANGLE, "flowforce.jet_angle_deg", "deg", 69.0, 69.0, 69.0, 0.0, 90.0,                               \
       "Manring 2005 / Eq 4.19: jet angle of a sharp-edged orifice")                                          \
     X(SPL_W, "spool.area_gradient_mm", "mm", 12.0, 12.0, 12.0, 0.01, 1000.0,                                 \
@@ -139,9 +145,15 @@ enum sim_param_id {
         SIM_NPARAMS
 };
 
+#define SIM_FF_PATH_MAX 1024
+
+/* Plain data (no pointers): copies with `*c = *p`. */
 struct sim_params {
     enum sim_valve valve;
     double v[SIM_NPARAMS];
+    enum sim_ff_model ff_model;    /* flowforce.model */
+    char ff_path[SIM_FF_PATH_MAX]; /* flowforce.table, resolved ("" = none loaded) */
+    struct ff_table ff;            /* the loaded table (ff.n_x == 0: none) */
 };
 
 #endif

@@ -79,6 +79,9 @@ void tool_trace_free(struct tool_trace *tr);
 int tool_plot(const char *png, enum sim_valve v, const struct tool_trace *tr, const struct tool_event *evs,
               const struct tool_move *moves, int nev, char *err, size_t errlen);
 
+/* `ecav-sim ff-table ...`: argv without the "ff-table" word. Returns the exit status. */
+int tool_fftable_main(int argc, char **argv);
+
 /* `ecav-sim sweep ...`: argv without the "sweep" word. Returns the exit status. */
 int tool_sweep_main(int argc, char **argv);
 

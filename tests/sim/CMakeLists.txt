@@ -17,7 +17,7 @@ foreach(case yield_stress yield_stress_clamp oring_friction orifice_turbulent or
 endforeach()
 
 ecav_sim_test_program(test_sim_model test_model.c)
-foreach(case poppet_open_close poppet_spring_return no_disk_no_motion coil_directions remanence coil_faults
+foreach(case poppet_open_close poppet_spring_return poppet_flow_path2 hand_set_position no_disk_no_motion coil_directions remanence coil_faults
              solver_failure bad_inputs params_checks supply_capacitor)
   ecav_add_test(NAME sim_model_${case} COMMAND test_sim_model ${case} LABELS sim TIMEOUT 60)
 endforeach()
@@ -28,17 +28,26 @@ foreach(case backend_open_safe backend_bad_config backend_params_file backend_in
 endforeach()
 
 ecav_sim_test_program(test_sim_alloc test_alloc.c)
+target_compile_definitions(test_sim_alloc PRIVATE ECAV_SIM_PARAMS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../sim/params")
 ecav_add_test(NAME sim_alloc_step_no_alloc COMMAND test_sim_alloc step_no_alloc LABELS sim TIMEOUT 60)
 
 ecav_sim_test_program(test_sim_calibration test_calibration.c)
 target_compile_definitions(test_sim_calibration PRIVATE ECAV_SIM_PARAMS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../sim/params")
 foreach(case cal_actuator_96v cal_actuator_delay cal_poppet_nominal cal_poppet_as_built cal_poppet_pressure_drop
-             cal_spool)
+             cal_poppet_pressure_drop_path2 cal_spool)
   ecav_add_test(NAME sim_calibration_${case} COMMAND test_sim_calibration ${case} LABELS sim TIMEOUT 120)
+endforeach()
+
+ecav_sim_test_program(test_sim_flowforce test_flowforce.c)
+target_include_directories(test_sim_flowforce PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../sim)
+target_compile_definitions(test_sim_flowforce PRIVATE ECAV_SIM_PARAMS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../sim/params")
+foreach(case ff_table_lookup ff_table_manring ff_table_run ff_table_params ff_table_bad_files)
+  ecav_add_test(NAME sim_flowforce_${case} COMMAND test_sim_flowforce ${case} LABELS sim TIMEOUT 60)
 endforeach()
 
 ecav_sim_test_program(test_sim_jacobian test_jacobian.c)
 target_include_directories(test_sim_jacobian PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../sim)
+target_compile_definitions(test_sim_jacobian PRIVATE ECAV_SIM_PARAMS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../../sim/params")
 ecav_add_test(NAME sim_jacobian_pattern COMMAND test_sim_jacobian jacobian_pattern LABELS sim TIMEOUT 60)
 
 # Regression traces against tests/sim/data/*.csv (regenerate: see test_regression.c).

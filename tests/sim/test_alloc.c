@@ -7,6 +7,10 @@
 #include "ecav/sim.h"
 #include "sim_test.h"
 
+#ifndef ECAV_SIM_PARAMS_DIR
+#error "ECAV_SIM_PARAMS_DIR must name sim/params"
+#endif
+
 #if !defined(__SANITIZE_ADDRESS__)
 extern void *__libc_malloc(size_t n);
 extern void *__libc_calloc(size_t n, size_t m);
@@ -32,20 +36,19 @@ void *realloc(void *p, size_t n)
     return __libc_realloc(p, n);
 }
 
-static void step_no_alloc(void **state)
+/* 400 ms on p: open at 0, close at 200 ms, peak and hold; no allocation in sim_step() or sim_get_outputs().
+ */
+static void run_no_alloc(const struct sim_params *p, const char *what)
 {
-    struct sim_params *p;
     struct sim *s;
     struct sim_input in;
     struct sim_outputs o;
     unsigned long before;
 
-    (void)state;
-    assert_int_equal(sim_params_create(SIM_POPPET, &p), 0);
     assert_int_equal(sim_create(p, &s), 0);
     sim_default_input(p, &in);
     before = n_alloc;
-    for (int i = 0; i < 2000; i++) { /* 400 ms: open at 0, close at 200 ms, peak and hold */
+    for (int i = 0; i < 2000; i++) {
         int coil = i < 1000 ? SIM_COIL_OPEN : SIM_COIL_CLOSE;
         int t = i % 1000;
         in.coil_polarity[coil] = 1;
@@ -55,10 +58,26 @@ static void step_no_alloc(void **state)
         assert_int_equal(sim_step(s, &in, 200e-6), 0);
         sim_get_outputs(s, &o);
     }
-    print_message("allocations during 2000 steps: %lu\n", n_alloc - before);
+    print_message("%s: allocations during 2000 steps: %lu\n", what, n_alloc - before);
     assert_near(o.position_mm, 0.0, 0.02);
     assert_int_equal(n_alloc - before, 0);
     sim_destroy(s);
+}
+
+static void step_no_alloc(void **state)
+{
+    struct sim_params *p;
+    char err[512];
+
+    (void)state;
+    assert_int_equal(sim_params_create(SIM_POPPET, &p), 0);
+    run_no_alloc(p, "Manring flow force");
+    /* the flow-force table: looked up in the right-hand side */
+    if (sim_params_set(p, "flowforce.table", ECAV_SIM_PARAMS_DIR "/flowforce_poppet_generated.csv", err,
+                       sizeof(err)) != 0 ||
+        sim_params_set(p, "flowforce.model", "table", err, sizeof(err)) != 0)
+        fail_msg("%s", err);
+    run_no_alloc(p, "flow-force table");
     sim_params_destroy(p);
 }
 

@@ -169,6 +169,34 @@ static void cal_poppet_pressure_drop(void **state)
     sim_destroy(s);
 }
 
+/* 5, path 2. The same, flow path 2 (ports swapped, Figure 6.6): 1.05 bar at 33 L/min (6.5). The model's only
+ * difference between the paths is poppet.cd_path2, fitted to the ratio of the two measured drops (the thesis
+ * gives no geometry for it), so the ratio is a check of the reversal, not a prediction; the absolute drop
+ * shares path 1's known deviation (bound 40 %). */
+static void cal_poppet_pressure_drop_path2(void **state)
+{
+    static const char *const sets1[] = {"mech.stroke_max_mm", "5.6", NULL};
+    static const char *const sets2[] = {"mech.stroke_max_mm", "5.6", "hyd.flow_path", "2", NULL};
+    struct sim_outputs o1, o2;
+    struct move m;
+    struct sim *s;
+
+    (void)state;
+    s = load("poppet_nominal.ini", sets1);
+    peak_hold(s, 55.0, 12.0, 12e-3, 300.0, 200e-3, 0, &m);
+    sim_get_outputs(s, &o1);
+    sim_destroy(s);
+    s = load("poppet_nominal.ini", sets2);
+    peak_hold(s, 55.0, 12.0, 12e-3, 300.0, 200e-3, 0, &m);
+    sim_get_outputs(s, &o2);
+    sim_destroy(s);
+    assert_near(o2.position_mm, 5.6, 0.02);
+    assert_near(o2.flow_lpm, 33.0, 0.3);
+    report("poppet at 5.6 mm, 33 L/min, path 2: drop, bar", o2.p_supply_bar - o2.p_a_bar, 1.05, 0.4);
+    report("drop ratio path 2 / path 1 (fitted)",
+           (o2.p_supply_bar - o2.p_a_bar) / (o1.p_supply_bar - o1.p_a_bar), 1.05 / 0.97, 0.02);
+}
+
 /* 6. Spool, closed to position 1 at 20.7 bar A-B: delay 2.6 ms, transition 2.2 ms, total 4.8 ms (6.15). */
 static void cal_spool(void **state)
 {
@@ -185,9 +213,13 @@ static void cal_spool(void **state)
 }
 
 static const struct CMUnitTest tests[] = {
-    cmocka_unit_test(cal_actuator_96v),         cmocka_unit_test(cal_actuator_delay),
-    cmocka_unit_test(cal_poppet_nominal),       cmocka_unit_test(cal_poppet_as_built),
-    cmocka_unit_test(cal_poppet_pressure_drop), cmocka_unit_test(cal_spool),
+    cmocka_unit_test(cal_actuator_96v),
+    cmocka_unit_test(cal_actuator_delay),
+    cmocka_unit_test(cal_poppet_nominal),
+    cmocka_unit_test(cal_poppet_as_built),
+    cmocka_unit_test(cal_poppet_pressure_drop),
+    cmocka_unit_test(cal_poppet_pressure_drop_path2),
+    cmocka_unit_test(cal_spool),
 };
 
 SIM_TEST_MAIN("sim_calibration", tests)

@@ -9,13 +9,18 @@
 #include "sim_params.h"
 #include "sim_test.h"
 
+#ifndef ECAV_SIM_PARAMS_DIR
+#error "ECAV_SIM_PARAMS_DIR must name sim/params"
+#endif
+
 static double urand(unsigned *seed, double lo, double hi)
 {
     *seed = *seed * 1103515245u + 12345u;
     return lo + (hi - lo) * (double)((*seed >> 8) & 0xffffff) / (double)0xffffff;
 }
 
-static void check_kind(enum sim_valve v)
+/* sets: extra "key", "value" pairs (NULL-terminated) */
+static void check_kind(enum sim_valve v, const char *const *sets)
 {
     struct sim_params *p;
     struct model m;
@@ -26,6 +31,10 @@ static void check_kind(enum sim_valve v)
 
     assert_int_equal(sim_params_create(v, &p), 0);
     assert_int_equal(sim_params_set(p, "supply.c_uf", "470", err, sizeof(err)), 0);
+    for (; sets && *sets; sets += 2) {
+        if (sim_params_set(p, sets[0], sets[1], err, sizeof(err)) != 0)
+            fail_msg("%s", err);
+    }
     model_init(&m, p);
     for (int i = 0; i < Y_N; i++)
         scale[i] = 1e-6;
@@ -71,10 +80,19 @@ static void check_kind(enum sim_valve v)
 
 static void jacobian_pattern(void **state)
 {
+    /* the flow-force table and flow path 2 read the same states (x, p_supply, p_a, p_b) */
+    static const char *const table[] = {"flowforce.table",
+                                        ECAV_SIM_PARAMS_DIR "/flowforce_poppet_generated.csv",
+                                        "flowforce.model", "table", NULL};
+    static const char *const path2[] = {"hyd.flow_path", "2", NULL};
+
     (void)state;
-    check_kind(SIM_ACTUATOR);
-    check_kind(SIM_POPPET);
-    check_kind(SIM_SPOOL);
+    check_kind(SIM_ACTUATOR, NULL);
+    check_kind(SIM_POPPET, NULL);
+    check_kind(SIM_POPPET, table);
+    check_kind(SIM_POPPET, path2);
+    check_kind(SIM_SPOOL, NULL);
+    check_kind(SIM_SPOOL, table);
 }
 
 static const struct CMUnitTest tests[] = {

@@ -3,6 +3,7 @@
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>
+#include <unistd.h>
 
 #include "ecav/sim.h"
 #include "sim_test.h"
@@ -106,6 +107,128 @@ static void poppet_open_close(void **state)
     assert_true(t - t0 < 10e-3);
     assert_near(o.position_mm, 0.0, 0.02);
     assert_near(o.p_supply_bar, 34.5, 0.6); /* pump back over the relief */
+    rig_close(&r);
+}
+
+struct path_result {
+    double leak_lpm;         /* closed, pump over the relief */
+    double dp_bar, flow_lpm; /* held open at 5.6 mm: p_supply - p_a (pump side - load side), the meter */
+    double f_flow_n, x_mm;   /* flow force, position at the end */
+};
+
+/* The built-in poppet on flow path `path` (hyd.flow_path), with the stop at 5.6 mm: leakage closed, then
+ * opened by peak and hold and held 150 ms at the stop. table: a flow-force table file, or NULL (Manring). */
+static void path_run(int path, const char *table, struct path_result *res)
+{
+    const char *sets[] = {"mech.stroke_max_mm",
+                          "5.6",
+                          "hyd.flow_path",
+                          path == 2 ? "2" : "1",
+                          table ? "flowforce.table" : NULL,
+                          table,
+                          "flowforce.model",
+                          "table",
+                          NULL};
+    struct rig r;
+    struct sim_outputs o;
+
+    rig_open(&r, SIM_POPPET, sets);
+    r.in.supply_v = 55.0;
+    r.in.disk_rpm = 300.0;
+    run(&r, 50.0, 0, 1, &o);
+    res->leak_lpm = o.flow_lpm;
+    drive(&r.in, SIM_COIL_OPEN, 1.0);
+    run(&r, 12.0, 0, 1, &o);
+    drive(&r.in, SIM_COIL_OPEN, 12.0 / 55.0);
+    run(&r, 150.0, 0, 1, &o);
+    res->dp_bar = o.p_supply_bar - o.p_a_bar;
+    res->flow_lpm = o.flow_lpm;
+    res->f_flow_n = o.f_flow_n;
+    res->x_mm = o.position_mm;
+    rig_close(&r);
+}
+
+/* Flow path 2 (Figure 6.6: the bench's ports swapped, flow through the valve the other way). The pump still
+ * feeds the supply node; what changes is the valve's direction: its discharge coefficient (poppet.cd_path2)
+ * and the sign of dp_12 = p_port1 - p_port2 the flow-force table reads. Closed leakage is the same both ways
+ * (Poiseuille, symmetric); held open at the 75 mm^2 cap the turbulent drop scales with (cd / cd_path2)^2; the
+ * Manring force written with the flow, rho Q^2 cos / A, is the same at the same flow; a table whose path-2
+ * rows are zero gives no force on path 2 only. */
+static void poppet_flow_path2(void **state)
+{
+    struct path_result p1, p2, t1, t2;
+    struct sim_params *p;
+    double cd, cd2;
+    char path[64];
+    FILE *f;
+
+    (void)state;
+    assert_int_equal(sim_params_create(SIM_POPPET, &p), 0);
+    assert_int_equal(sim_params_get(p, "hyd.cd", &cd), 0);
+    assert_int_equal(sim_params_get(p, "poppet.cd_path2", &cd2), 0);
+    sim_params_destroy(p);
+    path_run(1, NULL, &p1);
+    path_run(2, NULL, &p2);
+    print_message("path 1: closed leak %.3f L/min, open %.3f bar at %.2f L/min, flow force %.2f N, %.3f mm\n",
+                  p1.leak_lpm, p1.dp_bar, p1.flow_lpm, p1.f_flow_n, p1.x_mm);
+    print_message("path 2: closed leak %.3f L/min, open %.3f bar at %.2f L/min, flow force %.2f N, %.3f mm\n",
+                  p2.leak_lpm, p2.dp_bar, p2.flow_lpm, p2.f_flow_n, p2.x_mm);
+    print_message("drop ratio path 2 / path 1: %.4f, (cd / cd_path2)^2 = %.4f\n", p2.dp_bar / p1.dp_bar,
+                  (cd / cd2) * (cd / cd2));
+    assert_near(p1.x_mm, 5.6, 0.02);
+    assert_near(p2.x_mm, 5.6, 0.02);
+    assert_near(p2.flow_lpm, p1.flow_lpm, 0.01 * p1.flow_lpm);
+    assert_true(p1.dp_bar > 0.0 && p2.dp_bar > 0.0); /* the pump side is upstream either way */
+    assert_near(p2.leak_lpm, p1.leak_lpm, 1e-3 * p1.leak_lpm);
+    assert_near(p2.dp_bar / p1.dp_bar, (cd / cd2) * (cd / cd2), 0.01);
+    assert_true(p1.f_flow_n < -1.0); /* closing */
+    assert_near(p2.f_flow_n, p1.f_flow_n, 0.02 * fabs(p1.f_flow_n));
+
+    /* a signed table: path 1 rows 50 N, path 2 rows 0 */
+    snprintf(path, sizeof(path), "/tmp/ecav_path2_%d.csv", (int)getpid());
+    f = fopen(path, "w");
+    assert_non_null(f);
+    fputs("dp_bar \\ x_mm, 0, 10\n-300, 0, 0\n-0.001, 0, 0\n0.001, 50, 50\n300, 50, 50\n", f);
+    assert_int_equal(fclose(f), 0);
+    path_run(1, path, &t1);
+    path_run(2, path, &t2);
+    unlink(path);
+    print_message("signed table: path 1 flow force %.3f N, path 2 %.3f N\n", t1.f_flow_n, t2.f_flow_n);
+    assert_near(t1.f_flow_n, -50.0, 1e-9);
+    assert_near(t2.f_flow_n, 0.0, 1e-9);
+}
+
+/* sim_set_position(): the hand reset of Figure 6.16. The spool is driven to position 3 by the close coil and
+ * released; set back to the centre it has position 0 and velocity 0 and keeps its remanence and pressures;
+ * the integration goes on from there; a position outside the stroke is refused. */
+static void hand_set_position(void **state)
+{
+    struct rig r;
+    struct sim_outputs before, after;
+
+    (void)state;
+    rig_open(&r, SIM_SPOOL, NULL);
+    r.in.supply_v = 55.0;
+    drive(&r.in, SIM_COIL_CLOSE, 1.0);
+    run(&r, 12.0, 0, 1, &before);
+    drive(&r.in, SIM_COIL_CLOSE, 12.0 / 55.0);
+    run(&r, 50.0, 0, 1, &before);
+    drive(&r.in, SIM_COIL_CLOSE, 0.0);
+    r.in.coil_polarity[SIM_COIL_CLOSE] = 0;
+    run(&r, 1.0, 0, 1, &before);
+    assert_true(before.position_mm < -2.5);
+    assert_true(before.b_rem_t[SIM_COIL_CLOSE] > 0.01);
+    assert_int_equal(sim_set_position(r.s, 0.0), 0);
+    sim_get_outputs(r.s, &after);
+    assert_near(after.position_mm, 0.0, 0.0);
+    assert_near(after.velocity_m_s, 0.0, 0.0);
+    assert_near(after.b_rem_t[SIM_COIL_CLOSE], before.b_rem_t[SIM_COIL_CLOSE], 0.0);
+    assert_near(after.p_a_bar, before.p_a_bar, 0.0);
+    assert_near(after.t_s, before.t_s, 0.0);
+    run(&r, 5.0, 0, 1, &after);
+    assert_true(fabs(after.position_mm) < 1.0); /* the centring spring holds it against the remanent drag */
+    assert_int_equal(sim_set_position(r.s, 3.2), -EINVAL);
+    assert_int_equal(sim_set_position(r.s, NAN), -EINVAL);
     rig_close(&r);
 }
 
@@ -331,6 +454,7 @@ static void params_checks(void **state)
 
 static const struct CMUnitTest tests[] = {
     cmocka_unit_test(poppet_open_close), cmocka_unit_test(poppet_spring_return),
+    cmocka_unit_test(poppet_flow_path2), cmocka_unit_test(hand_set_position),
     cmocka_unit_test(no_disk_no_motion), cmocka_unit_test(coil_directions),
     cmocka_unit_test(remanence),         cmocka_unit_test(coil_faults),
     cmocka_unit_test(solver_failure),    cmocka_unit_test(bad_inputs),

@@ -18,3 +18,11 @@ endforeach()
 ecav_add_test(NAME sim_tool_sequencer
   COMMAND sh ${CMAKE_CURRENT_LIST_DIR}/test_tool_sequencer.sh $<TARGET_FILE:ecav-sim> ${_ecav_tool_params}
   LABELS sim TIMEOUT 120)
+ecav_add_test(NAME sim_tool_fftable
+  COMMAND sh ${CMAKE_CURRENT_LIST_DIR}/test_tool_fftable.sh $<TARGET_FILE:ecav-sim> ${_ecav_tool_params}
+  LABELS sim TIMEOUT 120)
+# The README's figure script (sim/doc/poppet_fig6_10.sh) still runs and makes a PNG (77 = skipped without gnuplot).
+ecav_add_test(NAME sim_doc_poppet_figure
+  COMMAND sh ${CMAKE_CURRENT_LIST_DIR}/test_doc_figure.sh ${CMAKE_CURRENT_LIST_DIR}/../../sim/doc/poppet_fig6_10.sh
+          $<TARGET_FILE:ecav-sim>
+  LABELS sim TIMEOUT 120)

@@ -51,6 +51,10 @@ int sim_valve_parse(const char *name, enum sim_valve *ret_valve);
  * ("coil.r_ohm", "poppet.seat_diameter_mm"), a range, and a source (thesis section, or "assumed: why"). */
 struct sim_params;
 
+/* Flow-force model (parameter flowforce.model): Manring's analytical steady flow force (Eq 4.16-4.20, times
+ * flowforce.gain) or a lookup table f(dp, x) (Eq 4.13) loaded from the CSV file flowforce.table. */
+enum sim_ff_model { SIM_FF_MANRING = 0, SIM_FF_TABLE = 1 };
+
 /* New parameter set with the built-in defaults for valve kind v. Free with sim_params_destroy(). */
 SIM_WARN_UNUSED int sim_params_create(enum sim_valve v, struct sim_params **ret_params);
 /* Deep copy. */
@@ -65,12 +69,19 @@ void sim_params_destroy(struct sim_params *p);
 SIM_WARN_UNUSED int sim_params_load(const char *path, enum sim_valve v, struct sim_params **ret_params,
                                     char *err, size_t errlen);
 /* Override one parameter: name "section.key", value as text in the unit of the key. -ENOENT for an unknown
- * name, -EINVAL for a value that does not parse or is out of range (err says the allowed range). */
+ * name, -EINVAL for a value that does not parse or is out of range (err says the allowed range).
+ * Two parameters take text: "flowforce.model" = manring|table (table needs a table loaded first), and
+ * "flowforce.table" = PATH of a CSV table (format in sim/README.md; relative to the working directory here,
+ * to the parameter file's folder in sim_params_load()), loaded and checked at once: a bad file is -EINVAL
+ * with "PATH:LINE: problem" in err, an unreadable one -errno. */
 SIM_WARN_UNUSED int sim_params_set(struct sim_params *p, const char *name, const char *value, char *err,
                                    size_t errlen);
 /* Read one numeric parameter in the unit of its key. 0 or -ENOENT. */
 SIM_WARN_UNUSED int sim_params_get(const struct sim_params *p, const char *name, double *ret_value);
 enum sim_valve sim_params_valve(const struct sim_params *p);
+/* The selected flow-force model, and the resolved path of the loaded table (NULL when none is loaded). */
+enum sim_ff_model sim_params_ff_model(const struct sim_params *p);
+const char *sim_params_ff_table(const struct sim_params *p);
 /* Mechanical stroke limits of this valve kind, mm. */
 void sim_params_stroke_mm(const struct sim_params *p, double *ret_min_mm, double *ret_max_mm);
 /* Write every parameter as an ini file (value, unit, range, source) to f. 0 or -EIO. */
@@ -130,6 +141,11 @@ SIM_WARN_UNUSED int sim_reset(struct sim *s);
 SIM_WARN_UNUSED int sim_step(struct sim *s, const struct sim_input *in, double dt_s);
 /* Snapshot of the current state. Always succeeds on a valid sim. */
 void sim_get_outputs(const struct sim *s, struct sim_outputs *ret);
+/* Move the valve by hand to x_mm (within the stroke) and let go: position set, velocity 0, every other state
+ * (currents, fields, remanence, pressures) kept; the next sim_step() restarts the integration there. The
+ * thesis's protocol for Figure 6.16 ("the spool was quickly set back to closed centered position by hand").
+ * 0, -EINVAL (outside the stroke), -EIO (after a failed solve). */
+SIM_WARN_UNUSED int sim_set_position(struct sim *s, double x_mm);
 /* Set a physical coil fault from now on (SIM_COIL_OK repairs it). 0 or -EINVAL. */
 SIM_WARN_UNUSED int sim_set_coil_fault(struct sim *s, enum sim_coil coil, enum sim_coil_fault f);
 /* Default bench inputs of the parameter set (pump, relief, load, disk, supply; coils off). */
@@ -155,6 +171,16 @@ double sim_orifice_flow(double cd, double area_m2, double dh_m, double dp_pa, do
  * 2 Cd^2 A dp cos(theta) written with the flow, rho q^2 cos(theta) / A (right also when the orifice is
  * laminar or flow-limited), times gain (the analytic form is 2-4x off CFD; see flowforce.gain). */
 double sim_flow_force_n(double gain, double rho_kg_m3, double q_m3_s, double area_m2, double jet_angle_rad);
+/* The steady flow force (N, positive closing, i.e. towards the seat) the poppet model of p applies at the
+ * pressure difference dp_bar = p_port1 - p_port2 across the valve (positive on flow path 1, where it is
+ * p_supply - p_a; negative on path 2, hyd.flow_path = 2, where it is p_a - p_supply) and the opening
+ * opening_mm above the seat (the table's x axis), by the model `model` (not necessarily the one p selects):
+ * Manring's form with the steady orifice flow at (dp, opening) through the model's flow area, or the loaded
+ * table. The model's opening at position x is 0.5 (d + sqrt(d^2 + (1 um)^2)), d = x - mech.stroke_min_mm (a
+ * smooth max(d, 0)). 0; -EINVAL (p is not a poppet set, a negative opening, a non-finite input), -ENOENT
+ * (SIM_FF_TABLE with no table loaded). */
+SIM_WARN_UNUSED int sim_poppet_flow_force_n(const struct sim_params *p, enum sim_ff_model model,
+                                            double dp_bar, double opening_mm, double *ret_n);
 /* The critical pressure difference of that orifice (turbulent law at Re = re_crit), Pa. */
 double sim_orifice_dp_crit(double cd, double dh_m, double rho_kg_m3, double nu_m2_s, double re_crit);
 
