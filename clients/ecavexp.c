@@ -101,6 +101,7 @@ enum key_id {
     KY_DISK_RPM,
     KY_SUPPLY_FLOW,
     KY_SUPPLY_PRESSURE,
+    KY_LOAD_OPENING,
     KY_COUNT
 };
 
@@ -146,6 +147,7 @@ static const struct key keys[KY_COUNT] = {
     [KY_DISK_RPM] = {"drive", "disk_rpm", K_DOUBLE, 0, 1200, false, M_ALL, 0, "rpm"},
     [KY_SUPPLY_FLOW] = {"bench", "supply_flow_lpm", K_DOUBLE, 0, LIM_FLOW_MAX, false, M_ALL, 0, "L/min"},
     [KY_SUPPLY_PRESSURE] = {"bench", "supply_pressure_bar", K_DOUBLE, 1, 350, false, M_ALL, 0, "bar"},
+    [KY_LOAD_OPENING] = {"bench", "load_opening", K_DOUBLE, 0, 1, false, M_ALL, 0, "(0 closed, 1 open)"},
 };
 
 static const char *const kind_names[] = {"step", "train", "pq", "freq", "drive_sweep"};
@@ -447,6 +449,8 @@ static int load_file(struct expfile *e, const char *path, ecav_ExperimentConfig 
     c->frequencies_hz._length = c->frequencies_hz._maximum = e->nlist[KY_FREQS];
     c->sweep_values._buffer = e->list[KY_SWEEP_VALUES];
     c->sweep_values._length = c->sweep_values._maximum = e->nlist[KY_SWEEP_VALUES];
+    c->load_opening_set = e->line[KY_LOAD_OPENING] != 0;
+    c->load_opening = num_or(e, KY_LOAD_OPENING, 1.0);
 
     /* Cross-field checks that need no valve. */
     if (c->drive.hold_v > c->drive.peak_v)
@@ -479,6 +483,7 @@ struct rec {
     bool stop_after;   /* result known: stop recording after last_stop_seq */
     uint64_t last_stop_seq;
     bool tail_done;
+    bool off; /* --no-record: no telemetry subscription */
 };
 
 static int on_batch(const ecav_Telemetry *b, void *arg)
@@ -553,6 +558,12 @@ static json_t *jstats(const ecav_MetricStats *m)
                      jreal(m->max), "count", (json_int_t)m->count);
 }
 
+static json_t *jdir(const ecav_DirectionStats *d)
+{
+    return json_pack("{s:o, s:o, s:o}", "delay_ms", jstats(&d->delay_ms), "transition_ms",
+                     jstats(&d->transition_ms), "response_ms", jstats(&d->response_ms));
+}
+
 static json_t *config_json(const ecav_ExperimentConfig *c)
 {
     json_t *o = json_object();
@@ -588,6 +599,7 @@ static json_t *config_json(const ecav_ExperimentConfig *c)
     json_object_set_new(o, "sweep_param", json_string(ecav_client_drive_param_name(c->sweep_param)));
     json_object_set_new(o, "sweep_values", jlist(&c->sweep_values));
     json_object_set_new(o, "sweep_inner", json_string(ecav_client_experiment_kind_name(c->sweep_inner)));
+    json_object_set_new(o, "load_opening", c->load_opening_set ? jreal(c->load_opening) : json_null());
     return o;
 }
 
@@ -640,6 +652,10 @@ static json_t *result_json(const ecav_ExperimentResult *r)
     json_object_set_new(o, "delay_ms", jstats(&r->delay_ms));
     json_object_set_new(o, "transition_ms", jstats(&r->transition_ms));
     json_object_set_new(o, "response_ms", jstats(&r->response_ms));
+    json_object_set_new(o, "events_total", juint(r->events_total));
+    json_object_set_new(o, "opening", jdir(&r->opening));
+    json_object_set_new(o, "closing", jdir(&r->closing));
+    json_object_set_new(o, "duration_ms", jreal(r->duration_ms));
     for (uint32_t i = 0; i < r->pq._length; i++)
         json_array_append_new(pq, json_pack("{s:o, s:o}", "flow_lpm", jreal(r->pq._buffer[i].flow_lpm),
                                             "dp_bar", jreal(r->pq._buffer[i].dp_bar)));
@@ -711,29 +727,32 @@ static void sb_path(struct sbuf *b, const char *dir, const char *file)
     sb_printf(b, "/%s'", file);
 }
 
-static void plot_timeline(const char *dir, const ecav_ExperimentResult *r, const struct rec *rec,
-                          bool pressure, const char *out, double x_from, double x_to, const char *title)
+/* Both panels of a two-panel plot get the same plot area (margins fixed in screen coordinates): gnuplot
+ * otherwise sizes each panel's area by its own key and tick labels, and the time axes of the two panels do
+ * not line up (a command drawn at the same time in both sat 0.4 ms apart on a 25 ms zoom). */
+#define PANEL_MARGINS "set lmargin at screen 0.08\nset rmargin at screen 0.82\n"
+
+/* Timeline of the run: coil voltages (top) and the criterion's signal (bottom) against time from t0_ns, the
+ * t_ns of the run's first tick, with each event's command, 10 % and 90 % crossings marked in both panels. */
+static void plot_timeline(const char *dir, const ecav_ExperimentResult *r, double t0_ns, bool pressure,
+                          const char *out, double x_from, double x_to, const char *title)
 {
     struct sbuf b = {0};
     const char *ycol = pressure ? "($11-$12)" : "3";
+    bool zoom = x_to > x_from;
 
     sb_printf(&b, "set terminal pngcairo size 1400,900 noenhanced\nset output ");
     sb_path(&b, dir, out);
-    sb_printf(&b, "\nset datafile separator ','\nT0 = %.1f\nset grid\nset key outside right top\n",
-              (double)rec->t0_ns);
-    if (x_to > x_from)
-        sb_printf(&b, "set xrange [%g:%g]\n", x_from, x_to);
-    sb_printf(&b, "set multiplot layout 2,1 title '%s'\n", title);
-    sb_printf(&b, "set ylabel 'coil voltage [V]'\nplot ");
-    sb_path(&b, dir, "telemetry.csv");
     sb_printf(&b,
-              " every ::1 using (($1-T0)/1e6):8 with steps lw 1.5 title 'open (right) coil', '' every ::1 "
-              "using (($1-T0)/1e6):9 with steps lw 1.5 title 'close (left) coil'\n");
+              "\nset datafile separator ','\nT0 = %.1f\nset grid\nset key outside right top\n" PANEL_MARGINS,
+              t0_ns);
+    if (zoom)
+        sb_printf(&b, "set xrange [%g:%g]\n", x_from, x_to);
     /* Delay and transition of each event, as in thesis Figure 6.10: command, 10 %, 90 %. */
     for (uint32_t i = 0; i < r->events._length && i < MAX_ARROW_EVENTS; i++) {
         const ecav_SwitchEvent *e = &r->events._buffer[i];
 
-        if (x_to > x_from && (e->t_ms < x_from || e->t_ms > x_to))
+        if (zoom && (e->t_ms < x_from || e->t_ms > x_to))
             continue;
         sb_printf(&b, "set arrow from %.6f, graph 0 to %.6f, graph 1 nohead dt 2 lc rgb 'gray40'\n", e->t_ms,
                   e->t_ms);
@@ -743,10 +762,22 @@ static void plot_timeline(const char *dir, const ecav_ExperimentResult *r, const
         if (isfinite(e->response_ms))
             sb_printf(&b, "set arrow from %.6f, graph 0 to %.6f, graph 1 nohead lc rgb 'red'\n",
                       e->t_ms + e->response_ms, e->t_ms + e->response_ms);
-        if (x_to > x_from && isfinite(e->delay_ms))
+    }
+    sb_printf(&b, "set multiplot layout 2,1 title '%s'\n", title);
+    sb_printf(&b, "set ylabel 'coil voltage [V]'\nplot ");
+    sb_path(&b, dir, "telemetry.csv");
+    sb_printf(&b,
+              " every ::1 using (($1-T0)/1e6):8 with steps lw 1.5 title 'open (right) coil', '' every ::1 "
+              "using (($1-T0)/1e6):9 with steps lw 1.5 title 'close (left) coil'\n");
+    for (uint32_t i = 0; zoom && i < r->events._length && i < MAX_ARROW_EVENTS; i++) {
+        const ecav_SwitchEvent *e = &r->events._buffer[i];
+
+        if (e->t_ms < x_from || e->t_ms > x_to)
+            continue;
+        if (isfinite(e->delay_ms))
             sb_printf(&b, "set label 'delay %.2f ms' at %.6f, graph 0.92 left tc rgb 'blue'\n", e->delay_ms,
                       e->t_ms + 0.3);
-        if (x_to > x_from && isfinite(e->transition_ms))
+        if (isfinite(e->transition_ms))
             sb_printf(&b, "set label 'transition %.2f ms' at %.6f, graph 0.84 left tc rgb 'red'\n",
                       e->transition_ms, e->t_ms + e->delay_ms + 0.3);
     }
@@ -788,7 +819,8 @@ static void plot_bode(const char *dir, const ecav_ExperimentResult *r)
     sb_printf(&b, "set terminal pngcairo size 1000,900 noenhanced\nset output ");
     sb_path(&b, dir, "bode.png");
     sb_printf(&b,
-              "\nset grid\nset logscale x\nset multiplot layout 2,1 title 'frequency response, run %s'\n"
+              "\nset grid\nset logscale x\n" PANEL_MARGINS
+              "set multiplot layout 2,1 title 'frequency response, run %s'\n"
               "set ylabel 'amplitude ratio [dB]'\nplot '-' using 1:2 with linespoints pt 7 lw 2 notitle\n",
               r->run_id);
     for (uint32_t i = 0; i < r->bode._length; i++)
@@ -812,9 +844,24 @@ static void make_plots(const char *dir, const ecav_ExperimentResult *r, const st
     char title[200];
 
     if (rec->samples > 0 && rec->have_t0) {
+        /* Time 0 is the run's first tick, result.first_sample_seq. The recorder knows the first sample it
+         * saw in state EXPERIMENT; when that is a later one (the first were lost), step back by the
+         * recorded mean sample period and say so. */
+        double t0 = (double)rec->t0_ns;
+        if (rec->first_exp_seq != r->first_sample_seq) {
+            double period =
+                rec->have_last && rec->last.seq > rec->first_exp_seq
+                    ? (double)(rec->last.t_ns - rec->t0_ns) / (double)(rec->last.seq - rec->first_exp_seq)
+                    : 0.0;
+            t0 -= ((double)rec->first_exp_seq - (double)r->first_sample_seq) * period;
+            fprintf(stderr,
+                    PROG ": warning: the run's first sample (seq %" PRIu64
+                         ") was not recorded (first seen: %" PRIu64 "); the plots' time 0 is estimated\n",
+                    r->first_sample_seq, rec->first_exp_seq);
+        }
         snprintf(title, sizeof(title), "run %s: %s, %s", r->run_id,
                  ecav_client_experiment_kind_name(r->config.kind), ecav_client_outcome_name(r->outcome));
-        plot_timeline(dir, r, rec, pressure, "timeline.png", 0, 0, title);
+        plot_timeline(dir, r, t0, pressure, "timeline.png", 0, 0, title);
         /* Zoom on the first opening and the first closing (thesis Figure 6.10, bottom). */
         for (int dir_sign = 1; dir_sign >= -1; dir_sign -= 2) {
             for (uint32_t i = 0; i < r->events._length; i++) {
@@ -825,7 +872,7 @@ static void make_plots(const char *dir, const ecav_ExperimentResult *r, const st
                 double span = isfinite(e->response_ms) ? 1.6 * e->response_ms : 40.0;
                 snprintf(title, sizeof(title), "run %s: first %s at %.1f ms", r->run_id,
                          dir_sign > 0 ? "opening" : "closing", e->t_ms);
-                plot_timeline(dir, r, rec, pressure, dir_sign > 0 ? "zoom-open.png" : "zoom-close.png",
+                plot_timeline(dir, r, t0, pressure, dir_sign > 0 ? "zoom-open.png" : "zoom-close.png",
                               e->t_ms - 0.25 * span, e->t_ms + fmax(span, 5.0), title);
                 break;
             }
@@ -848,8 +895,9 @@ static void print_summary(FILE *f, const ecav_ExperimentResult *r, const char *d
         cli_sanitize(clean, sizeof(clean), r->reason, false);
         fprintf(f, " (%s)", clean);
     }
-    fprintf(f, ", end state %s, criterion %s, samples %" PRIu64 "..%" PRIu64 "\n",
-            ecav_client_state_name(r->end_state), r->criterion, r->first_sample_seq, r->last_sample_seq);
+    fprintf(f, ", end state %s, criterion %s, %.1f ms, samples %" PRIu64 "..%" PRIu64 "\n",
+            ecav_client_state_name(r->end_state), r->criterion, r->duration_ms, r->first_sample_seq,
+            r->last_sample_seq);
     if (r->events._length > 0) {
         fprintf(f, "%5s %10s %4s %9s %13s %11s %8s %s\n", "#", "t_ms", "dir", "delay_ms", "transition_ms",
                 "response_ms", "complete", r->config.kind == ecav_EXP_DRIVE_SWEEP ? "sweep_value" : "");
@@ -868,6 +916,18 @@ static void print_summary(FILE *f, const ecav_ExperimentResult *r, const char *d
                 r->transition_ms.min, r->transition_ms.max, r->transition_ms.count);
         fprintf(f, "response   ms: mean %.3f min %.3f max %.3f (n %u)\n", r->response_ms.mean,
                 r->response_ms.min, r->response_ms.max, r->response_ms.count);
+        for (int k = 0; k < 2; k++) {
+            const ecav_DirectionStats *d = k == 0 ? &r->opening : &r->closing;
+
+            if (d->delay_ms.count == 0)
+                continue;
+            fprintf(f, "%s: delay %.3f, transition %.3f, response %.3f ms (means of %u / %u / %u)\n",
+                    k == 0 ? "opening" : "closing", d->delay_ms.mean, d->transition_ms.mean,
+                    d->response_ms.mean, d->delay_ms.count, d->transition_ms.count, d->response_ms.count);
+        }
+        if (r->events_total > r->events._length)
+            fprintf(f, "events: %u measured, the first %u listed (statistics over all)\n", r->events_total,
+                    r->events._length);
     }
     for (uint32_t i = 0; i < r->pq._length; i++)
         fprintf(f, "pq %2u: %8.3f L/min %8.4f bar\n", i, r->pq._buffer[i].flow_lpm, r->pq._buffer[i].dp_bar);
@@ -875,8 +935,11 @@ static void print_summary(FILE *f, const ecav_ExperimentResult *r, const char *d
         fprintf(f, "bode %2u: %8.3f Hz ratio %.4f (%.2f dB) phase %.2f deg\n", i,
                 r->bode._buffer[i].frequency_hz, r->bode._buffer[i].amplitude_ratio,
                 20.0 * log10(r->bode._buffer[i].amplitude_ratio), r->bode._buffer[i].phase_deg);
-    fprintf(f, "telemetry: %" PRIu64 " samples, lost %" PRIu64 " in %" PRIu64 " gaps\n", rec->samples,
-            rec->seq.lost, rec->seq.gaps);
+    if (rec->off)
+        fprintf(f, "telemetry: not recorded (--no-record)\n");
+    else
+        fprintf(f, "telemetry: %" PRIu64 " samples, lost %" PRIu64 " in %" PRIu64 " gaps\n", rec->samples,
+                rec->seq.lost, rec->seq.gaps);
     fprintf(f, "saved in %s\n", dir);
 }
 
@@ -890,7 +953,7 @@ struct args {
     const char *run_id;
     dds_domainid_t domain;
     double timeout_s;
-    bool json, no_plot, quiet;
+    bool json, no_plot, no_record, quiet;
 };
 
 enum opt_id {
@@ -901,16 +964,23 @@ enum opt_id {
     OPT_TIMEOUT,
     OPT_RUN_ID,
     OPT_NO_PLOT,
+    OPT_NO_RECORD,
     OPT_QUIET,
     OPT_HELP
 };
 
 static const struct cli_opt options[] = {
-    {"out", 'o', true, OPT_OUT},        {"json", 0, false, OPT_JSON},
-    {"valve-id", 0, true, OPT_VALVE},   {"domain", 0, true, OPT_DOMAIN},
-    {"timeout", 0, true, OPT_TIMEOUT},  {"run-id", 0, true, OPT_RUN_ID},
-    {"no-plot", 0, false, OPT_NO_PLOT}, {"quiet", 'q', false, OPT_QUIET},
-    {"help", 'h', false, OPT_HELP},     {NULL, 0, false, 0},
+    {"out", 'o', true, OPT_OUT},
+    {"json", 0, false, OPT_JSON},
+    {"valve-id", 0, true, OPT_VALVE},
+    {"domain", 0, true, OPT_DOMAIN},
+    {"timeout", 0, true, OPT_TIMEOUT},
+    {"run-id", 0, true, OPT_RUN_ID},
+    {"no-plot", 0, false, OPT_NO_PLOT},
+    {"no-record", 0, false, OPT_NO_RECORD},
+    {"quiet", 'q', false, OPT_QUIET},
+    {"help", 'h', false, OPT_HELP},
+    {NULL, 0, false, 0},
 };
 
 static void usage_short(FILE *f)
@@ -928,7 +998,7 @@ static void help(void)
         "\n"
         "SYNOPSIS\n"
         "    " PROG " run FILE [--out DIR] [--json] [--valve-id ID] [--domain N] [--timeout S]\n"
-        "                 [--run-id ID] [--no-plot] [--quiet]\n"
+        "                 [--run-id ID] [--no-plot] [--no-record] [--quiet]\n"
         "    " PROG " abort [--valve-id ID] [--domain N] [--timeout S]\n"
         "\n"
         "DESCRIPTION\n"
@@ -944,8 +1014,9 @@ static void help(void)
         "      telemetry.csv  every telemetry sample from just before the config was sent to the run's\n"
         "                     last sample, with ecavmon's columns:\n"
         "                     " CSV_HEADER
-        "      result.json    every ExperimentResult field (events, statistics, PQ and Bode points,\n"
-        "                     outcome, reason, faults, the config it ran); NaN as null\n"
+        "      result.json    every ExperimentResult field (events, statistics over all events and per\n"
+        "                     direction, PQ and Bode points, outcome, reason, faults, duration, the\n"
+        "                     config it ran); NaN as null\n"
         "      timeline.png   coil voltages and displacement (spool: A-B pressure drop) against time with\n"
         "                     each event's command, 10 %% and 90 %% crossings marked (thesis Figure 6.10);\n"
         "                     zoom-open.png / zoom-close.png zoom on the first opening and closing;\n"
@@ -972,7 +1043,8 @@ static void help(void)
         "      drive_sweep: sweep_param = peak_ms | reverse_peak_ms | peak_v | disk_rpm | hold_v,\n"
         "             sweep_values (1..32), sweep_inner = step | train, plus the inner kind's keys\n"
         "    [drive]  peak_v (55), hold_v (12), peak_ms (12), reverse_peak_ms (6), disk_rpm (300)\n"
-        "    [bench]  supply_flow_lpm (33), supply_pressure_bar (34.5)\n"
+        "    [bench]  supply_flow_lpm (33), supply_pressure_bar (34.5), load_opening 0..1 (the load\n"
+        "             needle valve; default: left as it is)\n"
         "    Defaults are the thesis's Section 6.5.1 controls. What depends on the valve (stroke, drive\n"
         "    limits) is checked by the service, which names the field in its rejection.\n"
         "    Examples: deploy/experiments/*.ini\n"
@@ -986,6 +1058,9 @@ static void help(void)
         "                     planned duration (default %g)\n"
         "    --run-id ID      override the file's run_id\n"
         "    --no-plot        do not call gnuplot\n"
+        "    --no-record      do not subscribe to the telemetry: no telemetry.csv and no timeline plots,\n"
+        "                     only the config, the result and its PQ / Bode plots (for scripts that want\n"
+        "                     the numbers, and for a free-running simulation, which outruns a recorder)\n"
         "    -q, --quiet      no progress line\n"
         "    -h, --help       show this help\n"
         "\n"
@@ -1071,6 +1146,9 @@ static int parse_args(int argc, char **argv, struct args *a)
         case OPT_NO_PLOT:
             a->no_plot = true;
             break;
+        case OPT_NO_RECORD:
+            a->no_record = true;
+            break;
         case OPT_QUIET:
             a->quiet = true;
             break;
@@ -1084,7 +1162,7 @@ static int parse_args(int argc, char **argv, struct args *a)
         if (!a->file)
             return usage_error("run: missing experiment FILE");
     } else if (strcmp(a->verb, "abort") == 0) {
-        if (a->json || a->run_id || a->no_plot || a->out != NULL)
+        if (a->json || a->run_id || a->no_plot || a->no_record || a->out != NULL)
             return usage_error("abort takes only --valve-id, --domain and --timeout");
     } else {
         return usage_error("unknown command '%.64s' (run or abort)", a->verb);
@@ -1244,7 +1322,9 @@ static int do_run(const struct args *a)
         return ex;
     memset(&rec, 0, sizeof(rec));
     ecav_client_seq_init(&rec.seq);
-    if ((r = ecav_client_telemetry_subscribe(c)) < 0 || (r = ecav_client_experiment_open(c)) < 0) {
+    rec.off = a->no_record;
+    if ((!a->no_record && (r = ecav_client_telemetry_subscribe(c)) < 0) ||
+        (r = ecav_client_experiment_open(c)) < 0) {
         fprintf(stderr, PROG ": cannot create the DDS readers and writers: %s\n", strerror(-r));
         ex = EXIT_LOCAL;
         goto out_destroy;
@@ -1284,15 +1364,17 @@ static int do_run(const struct args *a)
         ex = EXIT_FAILED;
         goto out_destroy;
     }
-    snprintf(rec.csv_path, sizeof(rec.csv_path), "%s/telemetry.csv", dir);
-    rec.csv = fopen(rec.csv_path, "w");
-    if (!rec.csv) {
-        fprintf(stderr, PROG ": cannot write '%s': %s\n", rec.csv_path, strerror(errno));
-        ex = EXIT_FAILED;
-        goto out_destroy;
+    if (!a->no_record) {
+        snprintf(rec.csv_path, sizeof(rec.csv_path), "%s/telemetry.csv", dir);
+        rec.csv = fopen(rec.csv_path, "w");
+        if (!rec.csv) {
+            fprintf(stderr, PROG ": cannot write '%s': %s\n", rec.csv_path, strerror(errno));
+            ex = EXIT_FAILED;
+            goto out_destroy;
+        }
+        setvbuf(rec.csv, NULL, _IOFBF, 1 << 20);
+        fputs(CSV_HEADER, rec.csv);
     }
-    setvbuf(rec.csv, NULL, _IOFBF, 1 << 20);
-    fputs(CSV_HEADER, rec.csv);
 
     r = ecav_client_start_experiment(c, &cfg, tmo, &ack);
     if (r == ECAV_CLIENT_REJECTED) {
@@ -1314,7 +1396,8 @@ static int do_run(const struct args *a)
     int64_t next_line = t_start, tail_end = 0;
     bool stop_sent = false;
     for (;;) {
-        r = ecav_client_telemetry_poll(c, POLL_MS, on_batch, &rec);
+        /* Without a record, the wait for the result is the pause between progress lines. */
+        r = a->no_record ? 0 : ecav_client_telemetry_poll(c, POLL_MS, on_batch, &rec);
         if (r < 0) {
             fprintf(stderr, PROG ": reading telemetry failed: %s\n", strerror(-r));
             ex = EXIT_FAILED;
@@ -1330,7 +1413,7 @@ static int do_run(const struct args *a)
                 fprintf(stderr, PROG ": STOP was not accepted\n");
         }
         if (!res) {
-            r = ecav_client_wait_experiment_result(c, cfg.run_id, cfg.seq, 0, &res);
+            r = ecav_client_wait_experiment_result(c, cfg.run_id, cfg.seq, a->no_record ? POLL_MS : 0, &res);
             if (r == 0) {
                 rec.stop_after = true;
                 rec.last_stop_seq = res->last_sample_seq;
@@ -1352,7 +1435,7 @@ static int do_run(const struct args *a)
             progress(&rec, cfg.run_id, planned, tty);
             next_line = now + (tty ? 100000000 : 1000000000);
         }
-        if (res && (rec.tail_done || now >= tail_end))
+        if (res && (a->no_record || rec.tail_done || now >= tail_end))
             break;
     }
     if (!a->quiet && tty)

@@ -82,6 +82,8 @@ void exp_config_default(struct exp_config *ret)
     c.periods_per_frequency = 10;
     c.sweep_param = EXP_DRIVE_PEAK_MS;
     c.sweep_inner = EXP_KIND_TRAIN;
+    c.load_opening_set = false;
+    c.load_opening = 1.0;
     *ret = c;
 }
 
@@ -381,6 +383,9 @@ int exp_config_validate(const struct exp_config *c, const struct ctl_config *val
     TRY(check_finite("offset_mm", c->offset_mm, err, errlen));
     TRY(check_list("frequencies_hz", c->frequencies_hz, c->n_frequencies, EXP_MAX_FREQS, err, errlen));
     TRY(check_list("sweep_values", c->sweep_values, c->n_sweep_values, EXP_MAX_SWEEP, err, errlen));
+    if (c->load_opening_set)
+        TRY(check_range("load_opening", c->load_opening, 0.0, 1.0, false, "(needle valve, 0 closed, 1 open)",
+                        err, errlen));
 
     switch (c->kind) {
     case EXP_KIND_STEP:
@@ -485,6 +490,10 @@ uint64_t exp_config_hash(const struct exp_config *c)
     h = fnv_u32(h, (uint32_t)c->sweep_param);
     h = fnv_list(h, c->sweep_values, c->n_sweep_values, EXP_MAX_SWEEP);
     h = fnv_u32(h, (uint32_t)c->sweep_inner);
+    if (c->load_opening_set) {
+        h = fnv_u32(h, 1);
+        h = fnv_f64(h, c->load_opening);
+    }
     return h;
 }
 
@@ -719,6 +728,12 @@ int exp_create(const struct exp_config *cfg, const struct ctl_config *valve, enu
     ecav_metrics_stats_init(&r->res.delay_ms);
     ecav_metrics_stats_init(&r->res.transition_ms);
     ecav_metrics_stats_init(&r->res.response_ms);
+    ecav_metrics_stats_init(&r->res.opening.delay_ms);
+    ecav_metrics_stats_init(&r->res.opening.transition_ms);
+    ecav_metrics_stats_init(&r->res.opening.response_ms);
+    ecav_metrics_stats_init(&r->res.closing.delay_ms);
+    ecav_metrics_stats_init(&r->res.closing.transition_ms);
+    ecav_metrics_stats_init(&r->res.closing.response_ms);
     *ret = r;
     return 0;
 }
@@ -758,18 +773,26 @@ static double level_window_ns(int64_t interval_ns)
     return fmin(w, 0.5 * (double)interval_ns);
 }
 
+static void stats_add_event(struct ecav_metrics_stats *delay, struct ecav_metrics_stats *transition,
+                            struct ecav_metrics_stats *response, const struct exp_event *e)
+{
+    ecav_metrics_stats_add(delay, e->delay_ms);
+    if (e->complete) {
+        ecav_metrics_stats_add(transition, e->transition_ms);
+        ecav_metrics_stats_add(response, e->response_ms);
+    }
+}
+
 static void record_event(struct exp_runner *r, const struct exp_event *e)
 {
     struct exp_result *res = &r->res;
+    struct exp_dir_stats *d = e->direction > 0 ? &res->opening : &res->closing;
 
     if (res->n_events < EXP_MAX_EVENTS)
         res->events[res->n_events++] = *e;
     res->events_total++;
-    ecav_metrics_stats_add(&res->delay_ms, e->delay_ms);
-    if (e->complete) {
-        ecav_metrics_stats_add(&res->transition_ms, e->transition_ms);
-        ecav_metrics_stats_add(&res->response_ms, e->response_ms);
-    }
+    stats_add_event(&res->delay_ms, &res->transition_ms, &res->response_ms, e);
+    stats_add_event(&d->delay_ms, &d->transition_ms, &d->response_ms, e);
 }
 
 static void event_from_metrics(struct exp_runner *r, const struct ecav_metrics_event *m, struct exp_event *e)
@@ -1009,7 +1032,7 @@ int exp_start(struct exp_runner *r, struct ctl *ctl, uint64_t first_sample_seq, 
     r->bench_pending = true;
     r->bench.supply_flow_lpm = r->cfg.supply_flow_lpm;
     r->bench.supply_pressure_bar = r->cfg.supply_pressure_bar;
-    r->bench.load_opening = NAN;
+    r->bench.load_opening = r->cfg.load_opening_set ? r->cfg.load_opening : NAN;
     r->block = 0;
     rc = block_begin(r, ctl, reason, reasonlen);
     if (rc < 0) {

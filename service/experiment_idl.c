@@ -116,6 +116,8 @@ int exp_config_from_idl(const ecav_ExperimentConfig *in, struct exp_config *ret,
     TRY(copy_list("sweep_values", c.sweep_values, &c.n_sweep_values, EXP_MAX_SWEEP, &in->sweep_values, err,
                   errlen));
     c.sweep_inner = (int)in->sweep_inner;
+    c.load_opening_set = in->load_opening_set;
+    c.load_opening = in->load_opening;
     *ret = c;
     return 0;
 }
@@ -168,6 +170,8 @@ int exp_config_to_idl(const struct exp_config *in, ecav_ExperimentConfig *ret)
     c.periods_per_frequency = in->periods_per_frequency;
     c.sweep_param = (ecav_DriveParam)in->sweep_param;
     c.sweep_inner = (ecav_ExperimentKind)in->sweep_inner;
+    c.load_opening_set = in->load_opening_set;
+    c.load_opening = in->load_opening;
     if (seq_double(&c.flows_lpm, in->flows_lpm, in->n_flows < EXP_MAX_FLOWS ? in->n_flows : EXP_MAX_FLOWS) <
             0 ||
         seq_double(&c.frequencies_hz, in->frequencies_hz,
@@ -187,6 +191,13 @@ static void stats_to_idl(const struct ecav_metrics_stats *s, ecav_MetricStats *r
     ret->min = s->min;
     ret->max = s->max;
     ret->count = s->count;
+}
+
+static void dir_stats_to_idl(const struct exp_dir_stats *s, ecav_DirectionStats *ret)
+{
+    stats_to_idl(&s->delay_ms, &ret->delay_ms);
+    stats_to_idl(&s->transition_ms, &ret->transition_ms);
+    stats_to_idl(&s->response_ms, &ret->response_ms);
 }
 
 int exp_result_to_idl(const struct exp_result *in, ecav_ExperimentResult *ret)
@@ -214,6 +225,10 @@ int exp_result_to_idl(const struct exp_result *in, ecav_ExperimentResult *ret)
     stats_to_idl(&in->response_ms, &r.response_ms);
     r.first_sample_seq = in->first_sample_seq;
     r.last_sample_seq = in->last_sample_seq;
+    r.events_total = in->events_total;
+    r.duration_ms = in->duration_ms;
+    dir_stats_to_idl(&in->opening, &r.opening);
+    dir_stats_to_idl(&in->closing, &r.closing);
 
     n = in->n_events < EXP_MAX_EVENTS ? in->n_events : EXP_MAX_EVENTS;
     if (n > 0) {

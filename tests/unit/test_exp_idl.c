@@ -35,6 +35,8 @@ static void sample_config(struct exp_config *c)
     c->sweep_inner = EXP_KIND_TRAIN;
     c->step_command = CTL_CMD_CLOSE;
     c->initial_position_mm = 4.0;
+    c->load_opening_set = true;
+    c->load_opening = 0.43;
 }
 
 static void test_config_roundtrip(void **state)
@@ -52,6 +54,8 @@ static void test_config_roundtrip(void **state)
     assert_int_equal(idl.sweep_values._length, 4);
     assert_true(idl.sweep_values._buffer[3] == 14.0);
     assert_int_equal(idl.flows_lpm._length, 2);
+    assert_true(idl.load_opening_set);
+    assert_true(idl.load_opening == 0.43);
     assert_int_equal(exp_config_from_idl(&idl, &b, err, sizeof(err)), 0);
     assert_string_equal(err, "");
     assert_memory_equal(&a, &b, sizeof(a)); /* both zero-filled beyond the counts */
@@ -119,6 +123,18 @@ static void test_result(void **state)
     r.bode[0] = (struct exp_bode_point){20.0, 0.7, -45.0};
     r.first_sample_seq = 10;
     r.last_sample_seq = 2000;
+    r.events_total = 300; /* more than the two listed: the list was full */
+    r.duration_ms = 398.2;
+    ecav_metrics_stats_init(&r.opening.delay_ms);
+    ecav_metrics_stats_init(&r.opening.transition_ms);
+    ecav_metrics_stats_init(&r.opening.response_ms);
+    ecav_metrics_stats_init(&r.closing.delay_ms);
+    ecav_metrics_stats_init(&r.closing.transition_ms);
+    ecav_metrics_stats_init(&r.closing.response_ms);
+    ecav_metrics_stats_add(&r.opening.delay_ms, 2.6);
+    ecav_metrics_stats_add(&r.opening.transition_ms, 19.8);
+    ecav_metrics_stats_add(&r.opening.response_ms, 22.4);
+    ecav_metrics_stats_add(&r.closing.delay_ms, 2.8);
 
     assert_int_equal(exp_result_to_idl(&r, &idl), 0);
     assert_string_equal(idl.valve_id, "v1");
@@ -148,6 +164,18 @@ static void test_result(void **state)
     assert_true(idl.bode._buffer[0].phase_deg == -45.0);
     assert_int_equal(idl.first_sample_seq, 10);
     assert_int_equal(idl.last_sample_seq, 2000);
+    assert_int_equal(idl.events_total, 300);
+    assert_true(idl.duration_ms == 398.2);
+    assert_int_equal(idl.opening.delay_ms.count, 1);
+    assert_true(idl.opening.delay_ms.mean == 2.6);
+    assert_true(idl.opening.transition_ms.max == 19.8);
+    assert_true(idl.opening.response_ms.min == 22.4);
+    assert_int_equal(idl.closing.delay_ms.count, 1);
+    assert_true(idl.closing.delay_ms.mean == 2.8);
+    assert_int_equal(idl.closing.transition_ms.count, 0);
+    assert_true(isnan(idl.closing.transition_ms.mean));
+    assert_true(idl.config.load_opening_set);
+    assert_true(idl.config.load_opening == 0.43);
     ecav_ExperimentResult_free(&idl, DDS_FREE_CONTENTS);
 
     /* Empty lists stay empty (no buffers). */

@@ -408,6 +408,24 @@ static void test_train_poppet(void **state)
     assert_int_equal(res->delay_ms.count, 6);
     assert_int_equal(res->transition_ms.count, 6);
     assert_true(res->delay_ms.min <= res->delay_ms.mean && res->delay_ms.mean <= res->delay_ms.max);
+    /* Per direction: the openings (events 0, 2, 4) and the closings (1, 3, 5) apart. */
+    for (int k = 0; k < 2; k++) {
+        const struct exp_dir_stats *d = k == 0 ? &res->opening : &res->closing;
+        double sum = 0.0, mn = INFINITY, mx = -INFINITY;
+
+        assert_int_equal(d->delay_ms.count, 3);
+        assert_int_equal(d->transition_ms.count, 3);
+        assert_int_equal(d->response_ms.count, 3);
+        for (uint32_t i = (uint32_t)k; i < 6; i += 2) {
+            sum += res->events[i].response_ms;
+            mn = fmin(mn, res->events[i].response_ms);
+            mx = fmax(mx, res->events[i].response_ms);
+        }
+        assert_near(d->response_ms.mean, sum / 3.0, 1e-9);
+        assert_near(d->response_ms.min, mn, 0.0);
+        assert_near(d->response_ms.max, mx, 0.0);
+    }
+    assert_true(res->opening.delay_ms.mean > res->closing.delay_ms.mean); /* the reverse peak, below */
     /* Every cycle starts from the same state, so it measures the same (to within the laser noise). */
     for (uint32_t i = 2; i < 6; i++) {
         assert_near(res->events[i].delay_ms, res->events[i - 2].delay_ms, 0.01);
@@ -483,6 +501,30 @@ static void test_pq_poppet(void **state)
     }
     assert_int_equal(res->n_events, 0);
     assert_int_equal(res->delay_ms.count, 0);
+    assert_int_equal(res->opening.delay_ms.count + res->closing.delay_ms.count, 0);
+    rig_fini(&r);
+}
+
+/* load_opening: reported with the bench at the start when set, and with the rest of the bench hashed. */
+static void test_load_opening(void **state)
+{
+    static struct rig r;
+    struct exp_config c;
+
+    (void)state;
+    rig_init(&r, PLANT_VALVE, ECAV_VALVE_POPPET, 0.0);
+    config(&c, EXP_KIND_STEP);
+    c.load_opening_set = true;
+    c.load_opening = 0.43;
+    const struct exp_result *res = rig_run(&r, &c);
+
+    assert_int_equal(res->outcome, EXP_OUTCOME_COMPLETED);
+    assert_int_equal(r.nchanges, 1);
+    assert_near(r.changes[0].t_ms, 0.0, 0.0);
+    assert_near(r.changes[0].load_opening, 0.43, 0.0);
+    assert_near(r.changes[0].flow_lpm, c.supply_flow_lpm, 0.0);
+    assert_true(res->config.load_opening_set);
+    assert_int_equal(res->config_hash, exp_config_hash(&c));
     rig_fini(&r);
 }
 
@@ -726,6 +768,9 @@ static void test_many_events(void **state)
     assert_int_equal(res->outcome, EXP_OUTCOME_COMPLETED);
     assert_int_equal(res->n_events, EXP_MAX_EVENTS);
     assert_int_equal(res->events_total, 300);
+    /* The statistics count every event, also those past the list, per direction as well. */
+    assert_int_equal(res->opening.delay_ms.count, 150);
+    assert_int_equal(res->closing.delay_ms.count, 150);
     assert_true(res->delay_ms.count > EXP_MAX_EVENTS); /* statistics over every event */
     assert_near(res->events[255].t_ms, 100.0 + 20.0 * 255, 1e-9);
     rig_fini(&r);
@@ -785,17 +830,12 @@ static void test_start_errors(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_step_poppet),
-        cmocka_unit_test(test_train_poppet),
-        cmocka_unit_test(test_train_spool_pressure),
-        cmocka_unit_test(test_pq_poppet),
-        cmocka_unit_test(test_freq_response),
-        cmocka_unit_test(test_drive_sweep),
-        cmocka_unit_test(test_abort),
-        cmocka_unit_test(test_stop_command),
-        cmocka_unit_test(test_fault),
-        cmocka_unit_test(test_deterministic),
-        cmocka_unit_test(test_many_events),
+        cmocka_unit_test(test_step_poppet),          cmocka_unit_test(test_train_poppet),
+        cmocka_unit_test(test_train_spool_pressure), cmocka_unit_test(test_pq_poppet),
+        cmocka_unit_test(test_load_opening),         cmocka_unit_test(test_freq_response),
+        cmocka_unit_test(test_drive_sweep),          cmocka_unit_test(test_abort),
+        cmocka_unit_test(test_stop_command),         cmocka_unit_test(test_fault),
+        cmocka_unit_test(test_deterministic),        cmocka_unit_test(test_many_events),
         cmocka_unit_test(test_start_errors),
     };
 

@@ -390,6 +390,38 @@ static void test_hash(void **state)
     base(&b, EXP_KIND_DRIVE_SWEEP);
     b.sweep_values[10] = 5.0;
     assert_true(exp_config_hash(&a) == exp_config_hash(&b));
+    /* The appended load opening counts only when set (a config without it keeps the hash it had before the
+     * field existed). */
+    base(&b, EXP_KIND_DRIVE_SWEEP);
+    b.load_opening = 0.2;
+    assert_true(exp_config_hash(&a) == exp_config_hash(&b));
+    b.load_opening_set = true;
+    assert_true(exp_config_hash(&a) != exp_config_hash(&b));
+    struct exp_config c = b;
+    c.load_opening = 0.3;
+    assert_true(exp_config_hash(&c) != exp_config_hash(&b));
+}
+
+/* load_opening: checked only when load_opening_set, then [0, 1]. */
+static void test_load_opening(void **state)
+{
+    struct exp_config c;
+
+    (void)state;
+    base(&c, EXP_KIND_STEP);
+    c.load_opening = NAN; /* not set: not used, not checked */
+    expect_ok(&c, &poppet);
+    c.load_opening_set = true;
+    expect_err(&c, &poppet, "load_opening: nan outside [0, 1]", __LINE__);
+    c.load_opening = -0.01;
+    expect_err(&c, &poppet, "load_opening: -0.01 outside [0, 1]", __LINE__);
+    c.load_opening = 1.5;
+    expect_err(&c, &poppet, "load_opening: 1.5 outside [0, 1]", __LINE__);
+    c.load_opening = 0.0;
+    expect_ok(&c, &poppet);
+    c.load_opening = 1.0;
+    expect_ok(&c, &poppet);
+    assert_false(exp_config_needs_bench(&c)); /* informative on a rig, as the supply flow and pressure */
 }
 
 static void test_names(void **state)
@@ -409,6 +441,7 @@ int main(void)
         cmocka_unit_test(test_integer_fields), cmocka_unit_test(test_strings),
         cmocka_unit_test(test_meaning),        cmocka_unit_test(test_duration),
         cmocka_unit_test(test_hash),           cmocka_unit_test(test_names),
+        cmocka_unit_test(test_load_opening),
     };
 
     return cmocka_run_group_tests(tests, setup, NULL);

@@ -169,12 +169,15 @@ struct exp_config {
     int sweep_param; /* enum exp_drive_param */
     double sweep_values[EXP_MAX_SWEEP];
     uint32_t n_sweep_values;
-    int sweep_inner; /* EXP_KIND_STEP or EXP_KIND_TRAIN */
+    int sweep_inner;       /* EXP_KIND_STEP or EXP_KIND_TRAIN */
+    bool load_opening_set; /* false: the load needle valve is left as it is */
+    double load_opening;   /* 0 (closed) .. 1 (open), set with the bench at the start when load_opening_set */
 };
 
 /* Defaults from thesis Section 6.5.1: drive 55 V / 12 V, 12 ms peak, 6 ms reverse peak, 300 rpm; bench
- * 33 L/min at 34.5 bar; settle 200 ms before and after; an OPEN step from 0 mm; 2 cycles at 400 ms; PQ hold
- * at 4 mm, 1 s dwell; sine 0.5 mm around 2 mm, 10 periods. Identity fields empty, lists empty. */
+ * 33 L/min at 34.5 bar, load needle valve left as it is; settle 200 ms before and after; an OPEN step from
+ * 0 mm; 2 cycles at 400 ms; PQ hold at 4 mm, 1 s dwell; sine 0.5 mm around 2 mm, 10 periods. Identity fields
+ * empty, lists empty. */
 void exp_config_default(struct exp_config *ret);
 
 /* Check every field for range and meaning against the valve it will run on (its stroke, limits, drive
@@ -190,12 +193,14 @@ int64_t exp_config_duration_ns(const struct exp_config *cfg);
 /* FNV-1a (64 bit) of the experiment settings: every field after run_id, in IDL order, serialised little-
  * endian (enums and counts as uint32, doubles as their IEEE-754 bits, lists as count then the values). The
  * identity fields (valve_id, client_id, seq, run_id) are not included, so reruns of one experiment file
- * share the hash. */
+ * share the hash. Fields appended to the IDL later (load_opening_set / load_opening) are hashed only when
+ * set, so a config that does not use them keeps the hash it had before they existed. */
 uint64_t exp_config_hash(const struct exp_config *cfg);
 
 /* True when the config needs the backend to set the bench during the run (PQ_SWEEP steps the supply
  * flow): a service whose backend has no set_bench should reject it (-EOPNOTSUPP). The initial bench of
- * the other kinds is informative on such a backend (the operator sets the pump and relief valve). */
+ * the other kinds (supply flow and pressure, the load opening) is informative on such a backend (the
+ * operator sets the pump, the relief valve and the needle valve). */
 bool exp_config_needs_bench(const struct exp_config *cfg);
 
 /* ----- result (mirror of ecav::ExperimentResult) ----- */
@@ -221,6 +226,11 @@ struct exp_bode_point {
     double phase_deg;
 };
 
+/* The statistics of one direction's events (as those of the whole run). */
+struct exp_dir_stats {
+    struct ecav_metrics_stats delay_ms, transition_ms, response_ms;
+};
+
 struct exp_result {
     struct exp_config config; /* the config it ran */
     uint64_t config_hash;     /* exp_config_hash(&config) */
@@ -231,15 +241,16 @@ struct exp_result {
     char criterion[EXP_CRITERION_MAX + 1]; /* "displacement" (poppet) or "pressure" (spool A-B) */
     struct exp_event events[EXP_MAX_EVENTS];
     uint32_t n_events;     /* stored (the first EXP_MAX_EVENTS) */
-    uint32_t events_total; /* measured; > n_events when the list was full (not in the IDL) */
+    uint32_t events_total; /* measured; > n_events when the list was full */
     struct ecav_metrics_stats delay_ms, transition_ms, response_ms; /* over all events_total */
+    struct exp_dir_stats opening, closing; /* direction +1 / -1 events only (of events_total) */
     struct exp_pq_point pq[EXP_MAX_PQ];
     uint32_t n_pq;
     struct exp_bode_point bode[EXP_MAX_BODE];
     uint32_t n_bode;
     uint64_t first_sample_seq; /* telemetry seq of the run's first and last tick */
     uint64_t last_sample_seq;
-    double duration_ms; /* run time (not in the IDL) */
+    double duration_ms; /* run time, first tick to last */
 };
 
 /* ----- runner ----- */
@@ -250,7 +261,7 @@ struct exp_runner;
 struct exp_status {
     bool done;               /* the run ended in this call (or before): exp_get_result() is final */
     bool bench_changed;      /* pass bench to the backend's set_bench now */
-    struct ecav_bench bench; /* load_opening is NAN: the experiment does not set it (keep the current one) */
+    struct ecav_bench bench; /* load_opening NAN unless the config sets it (then keep the current one) */
     int64_t elapsed_ns;
     int64_t planned_ns; /* exp_config_duration_ns */
     uint32_t events;    /* events measured so far */

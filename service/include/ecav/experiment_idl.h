@@ -25,8 +25,7 @@ int exp_config_to_idl(const struct exp_config *in, ecav_ExperimentConfig *ret)
 
 /* Fill an ExperimentResult (every field, including the config it ran) from a runner's result. Sequences are
  * allocated with dds_alloc (_release set): after dds_write, free the contents with
- * ecav_ExperimentResult_free(ret, DDS_FREE_CONTENTS). Returns 0 or -ENOMEM (nothing left allocated).
- * Fields of struct exp_result that the IDL does not have yet (events_total, duration_ms) are not sent. */
+ * ecav_ExperimentResult_free(ret, DDS_FREE_CONTENTS). Returns 0 or -ENOMEM (nothing left allocated). */
 int exp_result_to_idl(const struct exp_result *in, ecav_ExperimentResult *ret)
     __attribute__((warn_unused_result));
 
