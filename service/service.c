@@ -320,8 +320,10 @@ static void valve_tick(struct svc *s, struct valve *v, int64_t t_ns, int64_t dt_
         /* The experiment runner issues its commands before this tick's ctl_step. */
         struct exp_status es;
         exp_step(v->exp, v->ctl, &sens, v->have_last ? &v->last : NULL, dt_ns, &es);
-        if (es.bench_changed && (v->ops->set_bench == NULL || v->ops->set_bench(v->be, &es.bench) < 0))
-            exp_abort(v->exp, "bench: the backend refused the supply flow / pressure setting");
+        /* A backend without set_bench (hw: the operator sets pump, relief and needle valve by hand) only
+         * runs configs whose bench is informative; PQ sweeps were refused when the config came in. */
+        if (es.bench_changed && v->ops->set_bench != NULL && v->ops->set_bench(v->be, &es.bench) < 0)
+            exp_abort(v->exp, "bench: the backend refused the supply flow / pressure / load setting");
         if (es.done) {
             struct event_msg done = {.type = EV_EXP_DONE, .run = v->exp};
             push_event(v, &done);

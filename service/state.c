@@ -27,7 +27,7 @@ __attribute__((format(printf, 3, 4))) static void msg(char *err, size_t errlen, 
 
 /* ---------------------------------------------------------------- field tables */
 
-enum ftype { F_DOUBLE, F_UINT32, F_STRING, F_KIND, F_COMMAND, F_PARAM, F_LIST };
+enum ftype { F_DOUBLE, F_UINT32, F_BOOL, F_STRING, F_KIND, F_COMMAND, F_PARAM, F_LIST };
 
 struct field {
     const char *name;
@@ -74,6 +74,8 @@ static const struct field exp_fields[] = {
     {"sweep_param", F_PARAM, E(sweep_param), 0, 0},
     {"sweep_values", F_LIST, L(sweep_values, n_sweep_values)},
     {"sweep_inner", F_KIND, E(sweep_inner), 0, 0},
+    {"load_opening_set", F_BOOL, E(load_opening_set), 0, 0},
+    {"load_opening", F_DOUBLE, E(load_opening), 0, 0},
 };
 #undef L
 #undef S
@@ -130,6 +132,12 @@ static json_t *fields_to_json(const struct field *f, size_t n, const void *base,
             v = json_integer((json_int_t)u);
             break;
         }
+        case F_BOOL: {
+            bool t;
+            memcpy(&t, b + f[i].off, sizeof(t));
+            v = json_boolean(t);
+            break;
+        }
         case F_STRING:
             v = json_string(b + f[i].off);
             break;
@@ -167,12 +175,16 @@ static json_t *fields_to_json(const struct field *f, size_t n, const void *base,
 
 /* ---------------------------------------------------------------- from JSON */
 
-static int fields_from_json(const struct field *f, size_t n, json_t *o, void *base, const char *where,
-                            char *err, size_t errlen)
+/* missing_ok: a field the file does not have keeps the value *base has (a file written before the field was
+ * added to the struct: exp_config_default's value). */
+static int fields_from_json(const struct field *f, size_t n, json_t *o, void *base, bool missing_ok,
+                            const char *where, char *err, size_t errlen)
 {
     char *b = base;
     for (size_t i = 0; i < n; i++) {
         json_t *v = json_object_get(o, f[i].name);
+        if (v == NULL && missing_ok)
+            continue;
         if (v == NULL) {
             msg(err, errlen, "%s.%s: missing", where, f[i].name);
             return -EINVAL;
@@ -195,6 +207,15 @@ static int fields_from_json(const struct field *f, size_t n, json_t *o, void *ba
             }
             uint32_t u = (uint32_t)k;
             memcpy(b + f[i].off, &u, sizeof(u));
+            break;
+        }
+        case F_BOOL: {
+            if (!json_is_boolean(v)) {
+                msg(err, errlen, "%s.%s: not true or false", where, f[i].name);
+                return -EINVAL;
+            }
+            bool t = json_is_true(v);
+            memcpy(b + f[i].off, &t, sizeof(t));
             break;
         }
         case F_STRING: {
@@ -262,7 +283,7 @@ static int valve_from_json(const char *id, json_t *o, struct state_valve *sv, ch
             return -EINVAL;
         }
         int rc = fields_from_json(drive_fields, sizeof(drive_fields) / sizeof(drive_fields[0]), d, &sv->drive,
-                                  where, err, errlen);
+                                  false, where, err, errlen);
         if (rc < 0)
             return rc;
         const char *who = json_string_value(json_object_get(d, "client_id"));
@@ -283,12 +304,13 @@ static int valve_from_json(const char *id, json_t *o, struct state_valve *sv, ch
         }
         exp_config_default(&sv->experiment);
         int rc = fields_from_json(exp_fields, sizeof(exp_fields) / sizeof(exp_fields[0]), e, &sv->experiment,
-                                  where, err, errlen);
+                                  true, where, err, errlen);
         char dwhere[96];
         snprintf(dwhere, sizeof(dwhere), "%s.drive", where);
         if (rc == 0)
             rc = fields_from_json(drive_fields, sizeof(drive_fields) / sizeof(drive_fields[0]),
-                                  json_object_get(e, "drive"), &sv->experiment.drive, dwhere, err, errlen);
+                                  json_object_get(e, "drive"), &sv->experiment.drive, false, dwhere, err,
+                                  errlen);
         if (rc < 0)
             return rc;
         sv->have_experiment = true;

@@ -84,6 +84,8 @@ static void test_round_trip(void **state)
     e->n_frequencies = 0;
     e->cycles = 7;
     e->period_ms = 123.456789012345;
+    e->load_opening_set = true;
+    e->load_opening = 0.43;
     b->have_drive = false;
     b->have_experiment = false;
 
@@ -185,6 +187,20 @@ static void test_bad_experiment_field(void **state)
     write_file(text);
     assert_int_equal(state_load(path, &back, err, sizeof(err)), -EINVAL);
     assert_non_null(strstr(err, "valves.v1.experiment.kind: 'zzzz' is not a kind name"));
+    memcpy(k + 9, "step", 4);
+    /* A file from before load_opening existed: the field takes its default. */
+    char *l = strstr(text, "\"load_opening_set\"");
+    assert_non_null(l);
+    memcpy(l, "\"xoad", 5);
+    write_file(text);
+    assert_int_equal(state_load(path, &back, err, sizeof(err)), 0);
+    assert_false(state_valve_find(&back, "v1", false)->experiment.load_opening_set);
+    char *d = strstr(text, "\"peak_v\"");
+    assert_non_null(d);
+    memcpy(d, "\"xeak", 5); /* a drive field is required */
+    write_file(text);
+    assert_int_equal(state_load(path, &back, err, sizeof(err)), -EINVAL);
+    assert_non_null(strstr(err, "valves.v1.experiment.drive.peak_v: missing"));
     free(text);
 }
 

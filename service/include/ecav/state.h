@@ -13,7 +13,9 @@
  *
  * Saving writes PATH.tmp, fsyncs it, renames it over PATH and fsyncs the directory, so a crash leaves either
  * the old or the new file, never a torn one. Loading checks types only; the caller validates the values
- * against the valve's limits (they may have changed since the file was written).
+ * against the valve's limits (they may have changed since the file was written). An experiment field the
+ * file does not have (written before the field existed) takes exp_config_default's value; a drive field
+ * must be there.
  */
 #ifndef ECAV_STATE_H
 #define ECAV_STATE_H
