@@ -54,6 +54,16 @@ check "fault bit POSITION_SENSOR (8) set (faults=$faults)" test $((faults & 8)) 
 check "open coil bridge disabled after the fault" test "$(pin 529)" = 0
 check "open coil PWM duty 0 after the fault" test "$(duty 0)" = 0
 check "telemetry flows on the hw backend" test "$(rows "$WORK/tel.csv")" -gt 100
+# An experiment on the rig: its bench (supply flow, pressure, load) is information for the operator, not an
+# error; the run starts, and here (the emulated valve never moves) ends FAULTED by the stuck sensor.
+check "reset" ctl reset
+check "arm" ctl arm
+printf '[experiment]\nkind = step\nrun_id = hw-step\nstep_command = open\n[bench]\nload_opening = 0.5\n' \
+    >"$WORK/hw-step.ini"
+"$ECAVEXP" --domain "$ECAV_DOMAIN" --valve-id v1 --timeout 30 run "$WORK/hw-step.ini" --out "$WORK/exp" \
+    --no-plot --json >"$WORK/hw-step.json" 2>"$WORK/hw-step.err"
+check "the experiment ran and ended FAULTED by the stuck sensor, not by the bench ($(jq -r '.outcome + ": " + .reason' "$WORK/hw-step.json"))" \
+    test "$(jq -r '.outcome' "$WORK/hw-step.json")/$(jq '.faults' "$WORK/hw-step.json")" = FAULTED/8
 check "ecavd exits 0 on SIGTERM" stop_daemon
 stop_monitor
 check "every coil pin safe after shutdown" test "$(pin 529)$(pin 539)$(pin 535)$(pin 536)" = 0000
