@@ -3,14 +3,15 @@
 #
 #   tests/bench/run.sh [--quick] [--out DIR] [--build DIR] [--only PARTS] [--no-rt]
 #
-#   --quick       10 s windows instead of 60 s (about 4 minutes in all instead of about 13)
+#   --quick       10 s windows instead of 60 s (about 7 minutes in all instead of about 24)
 #   --out DIR     where report.md, report.json and raw/ go (default: out/bench-YYYYmmdd-HHMMSS)
 #   --build DIR   build tree holding ecavd, ecavctl, ecavmon, bench_cmdlat, ecav-sim (default: build-bench)
 #   --only PARTS  comma-separated subset of: loop,cmd,fanout,procs,mem,sim (default: all)
 #   --no-rt       do not ask for SCHED_FIFO / mlockall (they are also skipped, with a note, without root)
 #
 # Programs can also be given in the environment (ctest does): ECAVD ECAVCTL ECAVMON BENCH_CMDLAT ECAV_SIM;
-# ECAV_BENCH_SECONDS=N sets every window to N s (a smoke test), ECAV_BENCH_DOMAIN the DDS domain.
+# ECAV_BENCH_SECONDS=N sets every window to N s (a smoke test), ECAV_BENCH_DOMAIN the DDS domain,
+# ECAV_BENCH_WARMUP_MS the [loop] stats_warmup_ms every ecavd runs with (default 4000: see STATUS WINDOWS).
 # Every figure is printed next to a reference measured in the same run (cyclictest, ddsperf, real time); the
 # script never fails on timing: exit 0 when the report was written, 1 when a part could not run at all,
 # 2 on a usage error. All DDS traffic stays on loopback (deploy/cyclonedds-loopback.xml), on DDS domains of
@@ -65,6 +66,17 @@ CMD_SIZE=72         # serialized ecav Command of bench_cmdlat (XCDR2, valve "ben
 TEL_SIZE=1368       # serialized Telemetry batch of 10 samples (10 x 132 B + header)
 DOM=${ECAV_BENCH_DOMAIN:-201}
 DOM_REF=$((DOM + 1))
+# cyclictest histogram range (us): 100 ms, 500 periods at 5 kHz, so that samples >= one period are counted
+# from the histogram with their lateness (missed periods), not only as overflows.
+HIST_US=100000
+# STATUS WINDOWS. Status percentiles and overruns count from [loop] stats_warmup_ms after ecavd started
+# (ecavd's default is 1000). Every ecavd here runs with WARMUP_MS, longer than the set-up before a window
+# (answer Status, start subscribers, discovery), and a window opens only once that warm-up is over
+# (wait_stats): overruns and ticks are differences of two Statuses inside the counted span, and the
+# percentiles (not differentiable) cover the window plus at most stats_lead_s before it (in the JSON).
+WARMUP_MS=${ECAV_BENCH_WARMUP_MS:-4000}
+[ "$WARMUP_MS" -ge 0 ] 2>/dev/null && [ "$WARMUP_MS" -le 60000 ] ||
+    { echo "run.sh: ECAV_BENCH_WARMUP_MS must be 0..60000" >&2; exit 2; }
 NCPU=$(nproc)
 CPU=$((NCPU - 1))   # the CPU the 5/10 kHz loop and cyclictest are pinned to
 HZ=$(getconf CLK_TCK)
@@ -158,6 +170,56 @@ wait_service() {
     done
     return 1
 }
+now_ns() { date +%s%N; }
+# wait_stats SPAWN_NS VALVE...: until ecavd's statistics warm-up is over (WARMUP_MS after SPAWN_NS, plus
+# 100 ms) and every VALVE's Status shows it (wake_latency_p50_us > 0: Status reports 0 before the first
+# counted wake-up); at most 15 s more. Sets STATS_LEAD_S: an upper bound of how long the statistics had
+# been counting when the window opens (now - SPAWN_NS - WARMUP_MS).
+wait_stats() {
+    local spawn=$1 v ok i until_ns
+    shift
+    until_ns=$((spawn + WARMUP_MS * 1000000 + 100000000))
+    while [ "$(now_ns)" -lt "$until_ns" ]; do sleep 0.05; done
+    for i in $(seq 1 30); do
+        ok=1
+        for v in "$@"; do
+            [ "$(status_json "$v" | jq -r '(.wake_latency_p50_us // 0) > 0')" = true ] || { ok=0; break; }
+        done
+        [ $ok -eq 1 ] && break
+        sleep 0.5
+    done
+    [ $ok -eq 1 ] || log "Status of $* still shows no counted wake-up $((WARMUP_MS / 1000 + 15)) s after start"
+    STATS_LEAD_S=$(awk -v a="$(now_ns)" -v b="$spawn" -v w="$WARMUP_MS" 'BEGIN {printf "%.2f", (a - b) / 1e9 - w / 1e3}')
+}
+# thread_sched PID COMM: the scheduling policy/priority of PID's thread named COMM ("SCHED_FIFO/70"), or null
+thread_sched() {
+    local t
+    for t in /proc/"$1"/task/*; do
+        [ "$(cat "$t/comm" 2>/dev/null)" = "$2" ] || continue
+        chrt -p "${t##*/}" 2>/dev/null | awk -F': *' '/policy/ {p = $2} /priority/ {q = $2} END {printf "\"%s/%s\"", p, q}'
+        return 0
+    done
+    echo null
+}
+# threads_sched PID: "comm POLICY/prio" of every thread, comma-separated (as a JSON string)
+threads_sched() {
+    local t
+    for t in /proc/"$1"/task/*; do
+        printf '%s %s\n' "$(cat "$t/comm" 2>/dev/null)" "$(chrt -p "${t##*/}" 2>/dev/null | awk -F': *' '/policy/ {p = $2} /priority/ {q = $2} END {printf "%s/%s", p, q}')"
+    done | jq -R -s -c 'split("\n") | map(select(length > 0)) | join(", ")'
+}
+# make_rt_profile FILE: the loopback profile with Cyclone's own threads at SCHED_FIFO 70 (its Threads
+# section: recv, tev, dq.user) and one receive thread (Internal/MultipleReceiveThreads false: Cyclone 0.10
+# names the unicast receive thread recvUC and does not accept a Threads entry for it)
+make_rt_profile() {
+    local th='      <Thread name="NAME"><Scheduling><Class>realtime</Class><Priority>70</Priority></Scheduling></Thread>'
+    awk -v th="$th" '
+        /^ *<Internal>/ && !done {print "    <Threads>"; n = split("recv tev dq.user", a, " ")
+            for (i = 1; i <= n; i++) {l = th; sub("NAME", a[i], l); print l}
+            print "    </Threads>"; print; print "      <MultipleReceiveThreads>false</MultipleReceiveThreads>"; done = 1; next}
+        {print}
+        END {exit done ? 0 : 1}' "$RAW/cyclonedds.xml" >"$1"
+}
 num() { if [ -n "${1:-}" ]; then echo "$1"; else echo null; fi; }
 fmt() { # fmt VALUE [DECIMALS]: number for the Markdown tables, "-" when null
     if [ -z "${1:-}" ] || [ "$1" = null ]; then echo "-"; else awk -v v="$1" -v d="${2:-1}" 'BEGIN {printf "%.*f", d, v}'; fi
@@ -183,13 +245,17 @@ rt_args() { # ecavd --set arguments for the loop; $1 = pin CPU (or -1), $2 = 0 t
         echo "--set loop.cpu=$1"
     fi
 }
-# start_ecavd NAME VALVE RATE CPU [RT(1|0)]: sets D_T (wrapper) and D (ecavd). Bounded to 10 minutes.
+# start_ecavd NAME VALVE RATE CPU [RT(1|0) [ECAVD ARGS...]]: sets D_T (wrapper), D (ecavd) and SPAWN_NS
+# (when it was started). Bounded to 10 minutes. Extra arguments come last, so they override rt_args.
 # overrun_fault_ms is at its maximum so that a late wake-up on this shared machine never latches a fault.
 start_ecavd() {
     local name=$1 valve=$2 rate=$3 cpu=$4 rt=${5:-1}
+    shift 4
+    [ $# -gt 0 ] && shift
+    SPAWN_NS=$(now_ns)
     # shellcheck disable=SC2046
     spawn "$name" 600 "$ECAVD" --domain "$DOM" --valve-id "$valve" --set loop.rate_hz="$rate" \
-        --set loop.overrun_fault_ms=10000 $(rt_args "$cpu" "$rt")
+        --set loop.overrun_fault_ms=10000 --set loop.stats_warmup_ms="$WARMUP_MS" $(rt_args "$cpu" "$rt") "$@"
     D_T=$BG_T
     D=$BG
 }
@@ -207,44 +273,63 @@ FAILED=()
 # ================================================================== 1. wake-up latency vs cyclictest
 # Per rate, one after the other on the same CPU ($CPU), all SCHED_FIFO 80 + mlockall, same period and
 # duration (not simultaneously: two FIFO-80 threads on one CPU would delay each other by their run time):
-#   ecavd            as configured, with a recording subscriber (ecavmon --csv /dev/null)
-#   ecavd_dma0       the same while this script holds /dev/cpu_dma_latency at 0, as cyclictest does
+#   ecavd            the production RT settings (rt_args: loop.cpu_dma_latency_us=0, service.dds_priority=70),
+#                    with a recording subscriber (ecavmon --csv /dev/null)
+#   ecavd_nodma      the same with loop.cpu_dma_latency_us=-1 (leaves /dev/cpu_dma_latency alone)
 #   cyclictest       cyclictest -m -p80 -t1 -q -a CPU -i PERIOD (it sets /dev/cpu_dma_latency to 0 itself)
-#   cyclictest_nodma the same with --laptop (leaves /dev/cpu_dma_latency alone, like ecavd)
-# The issue-9 ratio is ecavd / cyclictest; the other two show how much of the gap is CPU idle-state exit.
-hist_stats() { # hist_stats HISTFILE PERIOD_US -> JSON {p50,p99,p999,max,overruns,count} (1 us bins, bin+0.5)
-    awk -v period="$2" '
-        /^# Max Latencies:/ {max = $4 + 0}
-        /^# Histogram Overflows:/ {ovf = $4 + 0}
-        /^[0-9]/ {b = $1 + 0; c = $2 + 0; bin[b] = c; tot += c; if (b > top) top = b; if (b >= period) late += c}
+#   cyclictest_nodma the same with --laptop (leaves /dev/cpu_dma_latency alone, like ecavd_nodma)
+# The issue-9 ratio is ecavd / cyclictest; the other two show how much of any gap is CPU idle-state exit.
+#
+# Overruns, counted alike on both sides. ecavd's Status.overruns adds, for every wake-up at least one period
+# after its deadline, the number of whole periods it missed (late / period), and the loop resynchronises to
+# the next deadline in the future; cyclictest also skips the periods it missed (its sample count falls short
+# of duration x rate by about that many). So for cyclictest: missed_periods = sum over its histogram of
+# floor(latency / period) x count, and late_ge_period = the samples >= one period (histogram bins >= the
+# period plus the overflows). Samples past the histogram range (HIST_US) count floor(HIST_US / period) each,
+# except one that counts floor(max / period) (a lower bound, flagged by overflows > 0). Per 10^4 periods =
+# 10^4 x missed / (ticks + missed), the periods that elapsed, on both sides.
+hist_stats() { # hist_stats PERIOD_US HIST_US HISTFILE... -> JSON (1 us bins, percentiles as bin + 0.5); several
+    # files (runs of the same period) are added up
+    local period=$1 range=$2
+    shift 2
+    awk -v period="$period" -v range="$range" '
+        /^# Max Latencies:/ {if ($4 + 0 > max) max = $4 + 0}
+        /^# Histogram Overflows:/ {ovf += $4 + 0}
+        /^[0-9]/ {b = $1 + 0; c = $2 + 0; bin[b] += c; tot += c; if (b > top) top = b
+            if (b >= period) {late += c; missed += int(b / period) * c}}
         function q(p,   t, acc, i) {
             t = int(p * (tot + ovf)); if (t < p * (tot + ovf)) t++
             for (i = 0; i <= top; i++) {acc += bin[i]; if (acc >= t) return i + 0.5}
             return top + 1
         }
-        END {printf "{\"count\":%d,\"p50\":%.1f,\"p99\":%.1f,\"p999\":%.1f,\"max\":%.1f,\"late_ge_period\":%d,\"overflows\":%d}\n",
-            tot + ovf, q(0.50), q(0.99), q(0.999), max, late + ovf, ovf}' "$1"
+        END {
+            if (ovf > 0) missed += (ovf - 1) * int(range / period) + int((max > range ? max : range) / period)
+            n = tot + ovf
+            printf "{\"count\":%d,\"p50\":%.1f,\"p99\":%.1f,\"p999\":%.1f,\"max\":%.1f,\"late_ge_period\":%d,\"missed_periods\":%d,\"overflows\":%d,\"hist_range_us\":%d,\"missed_per_1e4\":%s,\"late_ge_period_per_1e4\":%s}\n",
+                n, q(0.50), q(0.99), q(0.999), max, late + ovf, missed, ovf, range,
+                (n + missed > 0 ? sprintf("%.2f", 1e4 * missed / (n + missed)) : "null"),
+                (n + missed > 0 ? sprintf("%.2f", 1e4 * (late + ovf) / (n + missed)) : "null")}' "$@"
 }
+# per_1e4 MISSED TICKS: missed periods per 10^4 elapsed periods (ticks + missed), "null" when unknown
+per_1e4() { awk -v m="$1" -v t="$2" 'BEGIN {if (m == "null" || t == "null" || m + t == 0) print "null"; else printf "%.2f", 1e4 * m / (m + t)}'; }
 
-# loop_ecavd RATE TAG DMA0(0|1): one ecavd run -> $RAW/loop-TAG.json (not in a $(...) subshell, so the
-# exit trap knows every child)
+# loop_ecavd RATE TAG DMA0(1|0): one ecavd run -> $RAW/loop-TAG.json (not in a $(...) subshell, so the
+# exit trap knows every child). DMA0 1: the production settings (ecavd holds /dev/cpu_dma_latency at 0
+# itself, [loop] cpu_dma_latency_us = 0); 0: cpu_dma_latency_us = -1.
 loop_ecavd() {
-    local rate=$1 tag=$2 dma0=$3 st0 st1 r_idle r0 r1 k0 k1 mon monsum
-    if [ "$dma0" -eq 1 ]; then
-        # keep a cpu_dma_latency request of 0 us open for the run (an ASCII value; 4 bytes would be binary)
-        exec 9>/dev/cpu_dma_latency && printf 0 >&9 || { log "cannot hold /dev/cpu_dma_latency"; dma0=0; }
-    fi
-    start_ecavd "$tag" bench "$rate" "$CPU"
+    local rate=$1 tag=$2 dma0=$3 st0 st1 r_idle r0 r1 k0 k1 mon monsum extra=()
+    [ "$dma0" -eq 1 ] || extra=(--set loop.cpu_dma_latency_us=-1)
+    start_ecavd "$tag" bench "$rate" "$CPU" 1 "${extra[@]}"
     if ! wait_service bench "$D"; then
         log "ecavd did not start: $(cat "$RAW/$tag.err")"
-        [ "$dma0" -eq 1 ] && exec 9>&-
         return 1
     fi
     sleep 1
     r_idle=$(rss_kb "$D")
     spawn "$tag-mon" $((T_LOOP + 60)) "$ECAVMON" --domain "$DOM" --valve-id bench --quiet --csv /dev/null
     mon=$BG_T
-    sleep 2 # discovery + warm-up
+    sleep 2 # discovery
+    wait_stats "$SPAWN_NS" bench
     st0=$(status_json bench)
     r0=$(rss_kb "$D")
     k0=$(ticks "$D")
@@ -258,31 +343,45 @@ loop_ecavd() {
     echo "$st1" >"$RAW/$tag.status.json"
     stop_pid "$mon" INT
     stop_pid "$D_T" TERM
-    [ "$dma0" -eq 1 ] && exec 9>&-
     monsum=$(grep -o 'received [0-9]* samples in [0-9]* batches, lost [0-9]* samples in [0-9]* gaps, service dropped [0-9]*' "$RAW/$tag-mon.err" || true)
     jq -n -c >"$RAW/loop-$tag.json" --argjson s0 "$st0" --argjson s1 "$st1" --argjson ridle "$(num "$r_idle")" \
         --argjson r0 "$(num "$r0")" --argjson r1 "$(num "$r1")" --argjson cpu "$(pct "$k0" "$k1" "$T_LOOP")" \
-        --arg mon "$monsum" --argjson dma0 "$dma0" \
+        --arg mon "$monsum" --argjson dma0 "$dma0" --argjson lead "$STATS_LEAD_S" --argjson warm "$WARMUP_MS" \
         --argjson threads "$(thread_cpu_json "$RAW/$tag.threads0" "$RAW/$tag.threads1" "$T_LOOP")" '
-        {cpu_dma_latency_0: ($dma0 == 1), p50: $s1.wake_latency_p50_us, p99: $s1.wake_latency_p99_us,
+        def d(k): if $s0[k] == null or $s1[k] == null then null else $s1[k] - $s0[k] end;
+        def p4(m; t): if m == null or t == null or m + t == 0 then null else (1e4 * m / (m + t) * 100 | round / 100) end;
+        {cpu_dma_latency_0: ($dma0 == 1), stats_warmup_ms: $warm, stats_lead_s: $lead,
+         stats_span_s: (if $s0.t_ns == null or $s1.t_ns == null then null else ((($s1.t_ns - $s0.t_ns) / 1e9 + $lead) * 100 | round / 100) end),
+         p50: $s1.wake_latency_p50_us, p99: $s1.wake_latency_p99_us,
          p999: $s1.wake_latency_p999_us, max: $s1.wake_latency_max_us, loop_count: $s1.loop_count,
          overruns_total: $s1.overruns,
-         late_ge_period: (if $s0.overruns == null or $s1.overruns == null then null else $s1.overruns - $s0.overruns end),
-         count: (if $s0.loop_count == null or $s1.loop_count == null then null else $s1.loop_count - $s0.loop_count end),
+         missed_periods: d("overruns"), late_ge_period: null,
+         missed_per_1e4: p4(d("overruns"); d("loop_count")),
+         count: d("loop_count"),
          tick_rate_hz: (if $s0.loop_count == null or $s1.loop_count == null or $s1.t_ns == $s0.t_ns then null
                         else (($s1.loop_count - $s0.loop_count) / ($s1.t_ns - $s0.t_ns) * 1e10 | round / 10) end),
          telemetry_dropped: $s1.telemetry_dropped, cpu_pct: $cpu, threads: $threads,
          rss_idle_kb: $ridle, rss_start_kb: $r0, rss_end_kb: $r1, subscriber: $mon}'
 }
 
-# loop_cyclictest RATE TAG LAPTOP(0|1) -> JSON of one cyclictest run
-loop_cyclictest() {
-    local period=$((1000000 / $1)) args
-    args=(-q -t1 -i "$period" -D "$T_LOOP" -a "$CPU" -h 10000 --histfile="$RAW/$2.hist")
+# run_cyclictest RATE TAG LAPTOP(0|1) SECONDS: one cyclictest run -> $RAW/TAG.hist
+run_cyclictest() {
+    local period=$((1000000 / $1)) secs=$4 args
+    args=(-q -t1 -i "$period" -D "$secs" -a "$CPU" -h "$HIST_US" --histfile="$RAW/$2.hist")
     [ $RT -eq 1 ] && args+=(-m -p80)
     [ "$3" -eq 1 ] && args+=(--laptop)
-    timeout -k 5 $((T_LOOP + 30)) cyclictest "${args[@]}" >"$RAW/$2.out" 2>&1 || true
-    hist_stats "$RAW/$2.hist" "$period" | jq -c --argjson t "$T_LOOP" '. + {tick_rate_hz: (.count / $t * 10 | round / 10)}'
+    timeout -k 5 $((secs + 30)) cyclictest "${args[@]}" >"$RAW/$2.out" 2>&1 || true
+}
+# cyclictest_json RATE SECONDS HISTFILE...: their figures as one JSON
+cyclictest_json() {
+    local rate=$1 secs=$2
+    shift 2
+    hist_stats $((1000000 / rate)) "$HIST_US" "$@" | jq -c --argjson t "$secs" '. + {seconds: $t, tick_rate_hz: (.count / $t * 10 | round / 10)}'
+}
+# loop_cyclictest RATE TAG LAPTOP(0|1) -> JSON of one cyclictest run of T_LOOP
+loop_cyclictest() {
+    run_cyclictest "$1" "$2" "$3" "$T_LOOP"
+    cyclictest_json "$1" "$T_LOOP" "$RAW/$2.hist"
 }
 
 part_loop() {
@@ -290,12 +389,12 @@ part_loop() {
     command -v cyclictest >/dev/null || { log "cyclictest missing (apt-get install rt-tests)"; return 1; }
     for rate in 5000 10000; do
         period=$((1000000 / rate))
-        log "loop: ecavd at $rate Hz for ${T_LOOP}s with a recording subscriber"
-        loop_ecavd "$rate" "loop$rate" 0 || return 1
+        log "loop: ecavd at $rate Hz for ${T_LOOP}s with a recording subscriber (cpu_dma_latency_us=0)"
+        loop_ecavd "$rate" "loop$rate" 1 || return 1
         e=$(cat "$RAW/loop-loop$rate.json")
-        log "loop: ecavd at $rate Hz for ${T_LOOP}s, /dev/cpu_dma_latency held at 0"
-        loop_ecavd "$rate" "loop$rate-dma0" 1 || return 1
-        ed=$(cat "$RAW/loop-loop$rate-dma0.json")
+        log "loop: ecavd at $rate Hz for ${T_LOOP}s, cpu_dma_latency_us=-1"
+        loop_ecavd "$rate" "loop$rate-nodma" 0 || return 1
+        ed=$(cat "$RAW/loop-loop$rate-nodma.json")
         log "loop: cyclictest -i $period for ${T_LOOP}s"
         c=$(loop_cyclictest "$rate" "cyclictest$rate" 0)
         log "loop: cyclictest -i $period --laptop for ${T_LOOP}s"
@@ -303,9 +402,9 @@ part_loop() {
         one=$(jq -n -c --argjson rate "$rate" --argjson period "$period" --argjson secs "$T_LOOP" \
             --argjson e "$e" --argjson ed "$ed" --argjson c "$c" --argjson cn "$cn" '
             def r(a; b): if a == null or b == null or b == 0 then null else (a / b * 100 | round / 100) end;
-            {rate_hz: $rate, period_us: $period, seconds: $secs, ecavd: $e, ecavd_dma0: $ed, cyclictest: $c,
-             cyclictest_nodma: $cn, p99_ratio: r($e.p99; $c.p99), p99_ratio_both_dma0: r($ed.p99; $c.p99),
-             p99_ratio_both_nodma: r($e.p99; $cn.p99)}')
+            {rate_hz: $rate, period_us: $period, seconds: $secs, ecavd: $e, ecavd_nodma: $ed, cyclictest: $c,
+             cyclictest_nodma: $cn, p99_ratio: r($e.p99; $c.p99), p99_ratio_both_nodma: r($ed.p99; $cn.p99),
+             missed_per_1e4_ratio: r($e.missed_per_1e4; $c.missed_per_1e4)}')
         js=$(jq -c --argjson one "$one" '. + [$one]' <<<"$js")
     done
     echo "$js" >"$PARTS/1-loop.json"
@@ -314,20 +413,23 @@ part_loop() {
         "## 1. Control-loop wake-up latency (us after the absolute deadline)\n",
         (.[] |
             "### \(.rate_hz / 1000) kHz (period \(.period_us) us), \(.seconds) s each, one after the other on the same CPU\n",
-            "| figure | ecavd | ecavd, cpu_dma_latency 0 | cyclictest | cyclictest --laptop (no cpu_dma_latency) |",
+            "| figure | ecavd (cpu_dma_latency_us 0) | ecavd, cpu_dma_latency_us -1 | cyclictest | cyclictest --laptop (no cpu_dma_latency) |",
             "|---|---:|---:|---:|---:|",
             (. as $r | ["median", "p50"], ["p99", "p99"], ["p99.9", "p999"], ["max", "max"],
-                ["wake-ups later than one period", "late_ge_period"], ["ticks in the window", "count"],
+                ["missed periods (ecavd: Status.overruns; cyclictest: sum of floor(latency / period))", "missed_periods"],
+                ["missed periods per 10^4 periods", "missed_per_1e4"],
+                ["wake-ups >= one period late (cyclictest samples; ecavd does not count them apart)", "late_ge_period"],
+                ["ticks in the window", "count"],
                 ["ticks per second (ecavd: between the two Status snapshots)", "tick_rate_hz"] |
-                "| \(.[0]) | \($r.ecavd[.[1]] | f) | \($r.ecavd_dma0[.[1]] | f) | \($r.cyclictest[.[1]] | f) | \($r.cyclictest_nodma[.[1]] | f) |"),
+                "| \(.[0]) | \($r.ecavd[.[1]] | f) | \($r.ecavd_nodma[.[1]] | f) | \($r.cyclictest[.[1]] | f) | \($r.cyclictest_nodma[.[1]] | f) |"),
             "",
             "- **p99 ratio ecavd / cyclictest = \(.p99_ratio // "-")**" +
                 (if .rate_hz == 5000 then " (target, issue 9: <= 1.5: **" + (if .p99_ratio == null then "not measured" elif .p99_ratio <= 1.5 then "met" else "MISSED" end) + "**)" else "" end) +
-                "; both with cpu_dma_latency 0: \(.p99_ratio_both_dma0 // "-"); both without: \(.p99_ratio_both_nodma // "-").",
+                "; both without cpu_dma_latency: \(.p99_ratio_both_nodma // "-"); missed periods ecavd / cyclictest: \(.missed_per_1e4_ratio // "-").",
             "- ecavd CPU \(.ecavd.cpu_pct) % (busiest threads: " + ([.ecavd.threads[:3][] | "\(.thread) \(.cpu_pct) % (user \(.user_pct), sys \(.sys_pct))"] | join(", ")) +
                 "); telemetry dropped \(.ecavd.telemetry_dropped // "-"); subscriber: \(.ecavd.subscriber).",
             ""),
-        "ecavd figures come from its Status (1 us bins; percentiles and max are since service start, as Status has no reset: the ~3 s of start-up and warm-up before the window are included; overruns and ticks are the difference of two Status snapshots around the window, about 1 s longer than it). cyclictest: its histogram (1 us bins, -h 10000). Both reported as bin + 0.5 us."' \
+        "ecavd figures come from its Status (1 us bins). ecavd ran with `[loop] stats_warmup_ms = '"$WARMUP_MS"'` and the window opened only after that warm-up: overruns and ticks are the difference of two Status snapshots inside the counted span (the last taken one 500 ms heartbeat after the window); the percentiles and max (Status has no reset) cover the window plus at most \(.[0].ecavd.stats_lead_s) s before it (`stats_lead_s` in the JSON, per run), not the start-up. cyclictest: its histogram (1 us bins, -h '"$HIST_US"'). Both reported as bin + 0.5 us."' \
         "$PARTS/1-loop.json" >"$PARTS/1-loop.md"
 }
 
@@ -335,32 +437,77 @@ part_loop() {
 part_cmd() {
     [ -x "$BENCH_CMDLAT" ] || { log "bench_cmdlat not built ($BENCH_CMDLAT)"; return 1; }
     log "cmd: $N_CMD position commands every $CMD_MS ms against ecavd at 5 kHz"
-    local r0 r1 cj cjf pong sec t
+    local r0 r1 cj cjo cjf cjp pong sec t sched schedo schedf schedp uri
+    # Four ecavd runs, one after the other, each with a fresh bench_cmdlat (loop as in part 1 throughout):
+    #   cmd       the production RT settings: [service] dds_priority = 70 (rt_args), i.e. ecavd's own DDS
+    #             thread SCHED_FIFO 70 (the issue-9 target is judged on this one)
+    #   cmdother  dds_priority = 0: the DDS thread SCHED_OTHER (ecavd's default)
+    #   cmdfifo   dds_priority = 70 and every other ecavd thread but the loop (Cyclone's receive, event and
+    #             gc threads, which dds_priority does not cover) raised to SCHED_FIFO 70 with chrt
+    #   cmdprof   dds_priority = 70 and Cyclone's threads raised by its own configuration (make_rt_profile):
+    #             what a deployment can do without chrt
+    # cmd_run TAG: bench_cmdlat against the running ecavd -> its JSON ('{}' when it failed)
+    cmd_run() {
+        local out
+        out=$(timeout -k 5 $((N_CMD * CMD_MS / 1000 + 60)) "$BENCH_CMDLAT" --domain "$DOM" --valve-id bench \
+            --count "$N_CMD" --interval-ms "$CMD_MS" --raw "$RAW/$1.csv" 2>"$RAW/$1.err") || out=""
+        [ -n "$out" ] || { log "bench_cmdlat ($1) failed: $(tail -2 "$RAW/$1.err")"; out='{}'; }
+        echo "$out"
+    }
     start_ecavd cmd bench 5000 "$CPU"
     wait_service bench "$D" || { log "ecavd did not start"; return 1; }
+    sched=$(thread_sched "$D" ecavd-dds)
+    threads_sched "$D" >"$RAW/cmd.sched"
     r0=$(rss_kb "$D")
-    cj=$(timeout -k 5 $((N_CMD * CMD_MS / 1000 + 60)) "$BENCH_CMDLAT" --domain "$DOM" --valve-id bench \
-        --count "$N_CMD" --interval-ms "$CMD_MS" --raw "$RAW/cmdlat.csv" 2>"$RAW/cmdlat.err") || cj=""
+    cj=$(cmd_run cmdlat)
     r1=$(rss_kb "$D")
     stop_pid "$D_T" TERM
-    [ -n "$cj" ] || { log "bench_cmdlat failed: $(cat "$RAW/cmdlat.err")"; cj='{}'; }
 
-    # The same with every ecavd thread but the loop (its DDS thread, Cyclone's receive and event threads)
-    # raised to SCHED_FIFO 70 with chrt: shows how much of the latency is those threads waiting for a CPU.
-    cjf='{}'
+    cjo='{}' schedo=null
+    cjf='{}' schedf=null
     if [ $RT -eq 1 ]; then
-        log "cmd: again with ecavd's DDS-side threads at SCHED_FIFO 70"
+        log "cmd: again with [service] dds_priority = 0 (ecavd's DDS thread SCHED_OTHER)"
+        start_ecavd cmdother bench 5000 "$CPU" 1 --set service.dds_priority=0
+        if wait_service bench "$D"; then
+            schedo=$(thread_sched "$D" ecavd-dds)
+            threads_sched "$D" >"$RAW/cmdother.sched"
+            cjo=$(cmd_run cmdlat-other)
+        fi
+        stop_pid "$D_T" TERM
+
+        log "cmd: again with dds_priority = 70 and Cyclone's threads at SCHED_FIFO 70 (chrt)"
         start_ecavd cmdfifo bench 5000 "$CPU"
         if wait_service bench "$D"; then
             for t in /proc/"$D"/task/*; do
                 [ "$(cat "$t/comm" 2>/dev/null)" = ecavd-loop ] && continue
                 chrt -f -p 70 "${t##*/}" >/dev/null 2>&1 || true
             done
-            cjf=$(timeout -k 5 $((N_CMD * CMD_MS / 1000 + 60)) "$BENCH_CMDLAT" --domain "$DOM" --valve-id bench \
-                --count "$N_CMD" --interval-ms "$CMD_MS" --raw "$RAW/cmdlat-fifo.csv" 2>"$RAW/cmdlat-fifo.err") || cjf='{}'
+            schedf=$(thread_sched "$D" ecavd-dds)
+            threads_sched "$D" >"$RAW/cmdfifo.sched"
+            cjf=$(cmd_run cmdlat-fifo)
         fi
         stop_pid "$D_T" TERM
     fi
+    cjp='{}' schedp=null
+    if [ $RT -eq 1 ] && make_rt_profile "$RAW/cyclonedds-rt.xml"; then
+        log "cmd: again with dds_priority = 70 and Cyclone's threads at SCHED_FIFO 70 by its configuration"
+        uri=$CYCLONEDDS_URI
+        export CYCLONEDDS_URI="file://$RAW/cyclonedds-rt.xml"
+        start_ecavd cmdprof bench 5000 "$CPU"
+        export CYCLONEDDS_URI="$uri"
+        if wait_service bench "$D"; then
+            schedp=$(thread_sched "$D" recv)
+            threads_sched "$D" >"$RAW/cmdprof.sched"
+            cjp=$(cmd_run cmdlat-prof)
+        else
+            log "ecavd with $RAW/cyclonedds-rt.xml did not start: $(tail -2 "$RAW/cmdprof.err")"
+        fi
+        stop_pid "$D_T" TERM
+    fi
+    local ts="{}" f
+    for f in cmd cmdother cmdfifo cmdprof; do
+        [ -s "$RAW/$f.sched" ] && ts=$(jq -c --arg k "$f" --argjson v "$(cat "$RAW/$f.sched")" '. + {($k): $v}' <<<"$ts")
+    done
 
     sec=$((N_CMD * CMD_MS / 1000))
     [ "$sec" -ge 5 ] || sec=5
@@ -385,9 +532,16 @@ part_cmd() {
         END {if (n > 1) {n--; for (i = 0; i < n; i++) {p50[i] = p50[i + 1]; p99[i] = p99[i + 1]}}  # drop the first second (discovery)
              printf "{\"seconds\":%d,\"count\":%d,\"rtt_p50_us\":%.1f,\"rtt_p99_us\":%.1f,\"rtt_max_us\":%.1f}\n", n, cnt, med(p50, n), med(p99, n), max}' \
         "$RAW/ping.out")
-    jq -n -c --argjson c "$cj" --argjson cf "$cjf" --argjson p "$pj" --argjson r0 "$(num "$r0")" --argjson r1 "$(num "$r1")" \
-        --argjson size "$CMD_SIZE" --argjson n "$N_CMD" --argjson ms "$CMD_MS" '
-        {commands: $n, interval_ms: $ms, cmd: $c, cmd_dds_threads_fifo70: $cf, ddsperf: ($p + {size: $size, rate_hz: 100}),
+    jq -n -c --argjson c "$cj" --argjson co "$cjo" --argjson cf "$cjf" --argjson p "$pj" --argjson r0 "$(num "$r0")" --argjson r1 "$(num "$r1")" \
+        --argjson size "$CMD_SIZE" --argjson n "$N_CMD" --argjson ms "$CMD_MS" \
+        --argjson sched "$sched" --argjson schedo "$schedo" --argjson schedf "$schedf" \
+        --argjson cp "$cjp" --argjson schedp "$schedp" --argjson ts "$ts" '
+        {commands: $n, interval_ms: $ms, cmd: ($c + {dds_priority: 70, dds_thread_sched: $sched}),
+         cmd_dds_priority_0: ($co + {dds_priority: 0, dds_thread_sched: $schedo}),
+         cmd_dds_threads_fifo70: ($cf + {dds_priority: 70, dds_thread_sched: $schedf}),
+         cmd_cyclone_threads_profile: ($cp + {dds_priority: 70, recv_thread_sched: $schedp}),
+         threads_sched: $ts,
+         ddsperf: ($p + {size: $size, rate_hz: 100}),
          rss_start_kb: $r0, rss_end_kb: $r1,
          target_us: (if $p.rtt_p99_us > 0 then 200 + 3 * $p.rtt_p99_us else null end),
          target_met: (if $c.act_p99_us == null or $p.rtt_p99_us <= 0 then null else $c.act_p99_us < 200 + 3 * $p.rtt_p99_us end)}' \
@@ -396,16 +550,22 @@ part_cmd() {
         def f: if . == null then "-" else (. * 10 | round / 10 | tostring) end;
         "## 2. Command-to-actuation latency (us)\n",
         "| figure | median | p99 | max |", "|---|---:|---:|---:|",
-        "| ecavd: dds_write -> loop tick that applied it (TelemetrySample.t_ns of the first sample with applied_seq) | \(.cmd.act_p50_us | f) | \(.cmd.act_p99_us | f) | \(.cmd.act_max_us | f) |",
-        "| ecavd: dds_write -> that sample received by the client (adds batching of 10 and delivery) | \(.cmd.vis_p50_us | f) | \(.cmd.vis_p99_us | f) | \(.cmd.vis_max_us | f) |",
-        "| dds_write call itself | \(.cmd.write_p50_us | f) | \(.cmd.write_p99_us | f) | - |",
-        "| ecavd with its DDS-side threads at SCHED_FIFO 70 (chrt): dds_write -> applying tick | \(.cmd_dds_threads_fifo70.act_p50_us | f) | \(.cmd_dds_threads_fifo70.act_p99_us | f) | \(.cmd_dds_threads_fifo70.act_max_us | f) |",
+        "| **ecavd, `[service] dds_priority = 70`** (DDS thread \(.cmd.dds_thread_sched // "-")): dds_write -> loop tick that applied it (TelemetrySample.t_ns of the first sample with applied_seq) | \(.cmd.act_p50_us | f) | \(.cmd.act_p99_us | f) | \(.cmd.act_max_us | f) |",
+        "| the same: dds_write -> that sample received by the client (adds batching of 10 and delivery) | \(.cmd.vis_p50_us | f) | \(.cmd.vis_p99_us | f) | \(.cmd.vis_max_us | f) |",
+        "| the same: dds_write call itself | \(.cmd.write_p50_us | f) | \(.cmd.write_p99_us | f) | - |",
+        "| ecavd, `dds_priority = 0` (DDS thread \(.cmd_dds_priority_0.dds_thread_sched // "-")): dds_write -> applying tick | \(.cmd_dds_priority_0.act_p50_us | f) | \(.cmd_dds_priority_0.act_p99_us | f) | \(.cmd_dds_priority_0.act_max_us | f) |",
+        "| ecavd, `dds_priority = 70` + Cyclone'"'"'s threads at SCHED_FIFO 70 (chrt): dds_write -> applying tick | \(.cmd_dds_threads_fifo70.act_p50_us | f) | \(.cmd_dds_threads_fifo70.act_p99_us | f) | \(.cmd_dds_threads_fifo70.act_max_us | f) |",
+        "| ecavd, `dds_priority = 70` + Cyclone'"'"'s `recv`, `tev`, `dq.user` at SCHED_FIFO 70 by its configuration (`Threads`, one receive thread; raw/cyclonedds-rt.xml): dds_write -> applying tick | \(.cmd_cyclone_threads_profile.act_p50_us | f) | \(.cmd_cyclone_threads_profile.act_p99_us | f) | \(.cmd_cyclone_threads_profile.act_max_us | f) |",
         "| reference: ddsperf ping/pong latency (half the round trip, as ddsperf prints it), KS \(.ddsperf.size) B at 100 Hz (median of per-second figures; max overall) | \(.ddsperf.rtt_p50_us | f) | \(.ddsperf.rtt_p99_us | f) | \(.ddsperf.rtt_max_us | f) |",
         "",
         "- \(.cmd.found // 0) of \(.commands) commands found in the telemetry (\(.cmd.missing // "-") missing), one every \(.interval_ms) ms.",
         "- Target (issue 9): p99 < one loop period + 3 x ddsperf p99 = 200 + 3 x \(.ddsperf.rtt_p99_us | f) = \(.target_us | f) us: **" +
-            (if .target_met == null then "not measured" elif .target_met then "met" else "MISSED" end) + "** (ecavd p99 \(.cmd.act_p99_us | f) us).",
-        "- ddsperf prints half of each ping -> pong -> ping round trip (ddsperf.c: update_roundtrip(..., (tnow - source_timestamp) / 2)), a one-way estimate. ecavd'"'"'s figure is one way plus the wait for the next loop tick (0..200 us) plus the loop'"'"'s wake-up latency; the FIFO-70 row shows how much is ecavd'"'"'s DDS-side threads waiting for a CPU."' \
+            (if .target_met == null then "not measured" elif .target_met then "met" else "MISSED" end) + "** (ecavd with `dds_priority = 70` p99 \(.cmd.act_p99_us | f) us" +
+            (if .target_us != null and .cmd_dds_priority_0.act_p99_us != null then "; with dds_priority 0: \(.cmd_dds_priority_0.act_p99_us | f) us, " + (if .cmd_dds_priority_0.act_p99_us < .target_us then "met" else "MISSED" end) else "" end) +
+            (if .target_us != null and .cmd_dds_threads_fifo70.act_p99_us != null then "; with Cyclone'"'"'s threads at FIFO 70 too (chrt): \(.cmd_dds_threads_fifo70.act_p99_us | f) us, " + (if .cmd_dds_threads_fifo70.act_p99_us < .target_us then "met" else "MISSED" end) else "" end) +
+            (if .target_us != null and .cmd_cyclone_threads_profile.act_p99_us != null then "; (Cyclone configuration): \(.cmd_cyclone_threads_profile.act_p99_us | f) us, " + (if .cmd_cyclone_threads_profile.act_p99_us < .target_us then "met" else "MISSED" end) else "" end) + ").",
+        (.threads_sched | to_entries[] | "- threads of ecavd in run `\(.key)`: \(.value)"),
+        "- ddsperf prints half of each ping -> pong -> ping round trip (ddsperf.c: update_roundtrip(..., (tnow - source_timestamp) / 2)), a one-way estimate. ecavd'"'"'s figure is one way plus the wait for the next loop tick (0..200 us) plus the loop'"'"'s wake-up latency. `dds_priority` raises only ecavd'"'"'s own DDS thread (created by svc_start); Cyclone'"'"'s receive threads, created with the participant, stay SCHED_OTHER: the chrt row shows what they add. The four ecavd runs and ddsperf ran one after the other."' \
         "$PARTS/2-cmd.json" >"$PARTS/2-cmd.md"
 }
 
@@ -436,6 +596,7 @@ part_fanout() {
             subs+=("$BG")
         done
         sleep 3
+        wait_stats "$SPAWN_NS" bench
         st0=$(status_json bench)
         k0=$(ticks "$D")
         r0=$(rss_kb "$D")
@@ -549,19 +710,27 @@ statuses_json() { # statuses_json N [PREFIX]: the Status of PREFIX1..PREFIXN (de
 
 # valves_one_service: 1, 4 and 16 valves in ONE ecavd ([service] valves = mv1,...), loop SCHED_FIFO 80,
 # pinned, mlockall as in part 1 (the production setup: one RT loop thread steps every valve each tick), no
-# subscribers. -> $PARTS/4-valves.json
+# subscribers. Around each, the issue-9 reference for "no more overruns than cyclictest sees": cyclictest at
+# the same period, priority, CPU and total duration, half just before the ecavd run and half just after (so
+# that a load trend on this shared machine weighs on both alike), overruns counted alike (see hist_stats).
+# -> $PARTS/4-valves.json
 valves_one_service() {
-    local n i js="[]" list st0 st1 k0 k1 r0 r1
+    local n i js="[]" list st0 st1 k0 k1 r0 r1 ct
     for n in 1 4 16; do
         list=$(seq -s, -f 'mv%g' 1 "$n")
+        log "valves: cyclictest -i 200 for $((T_PROC / 2))s (first half of the reference for $n valves)"
+        run_cyclictest 5000 "valves$n-cyclictest-a" 0 $((T_PROC / 2))
         log "valves: one ecavd serving $n valves at 5 kHz for ${T_PROC}s"
+        SPAWN_NS=$(now_ns)
         # shellcheck disable=SC2046
         spawn "valves$n" 600 "$ECAVD" --domain "$DOM" --set service.valves="$list" --set loop.rate_hz=5000 \
-            --set loop.overrun_fault_ms=10000 $(rt_args "$CPU" 1)
+            --set loop.overrun_fault_ms=10000 --set loop.stats_warmup_ms="$WARMUP_MS" $(rt_args "$CPU" 1)
         D_T=$BG_T
         D=$BG
         wait_service "mv$n" "$D" || { log "ecavd with $n valves did not start: $(tail -2 "$RAW/valves$n.err")"; return 1; }
         sleep 2
+        # one loop thread for all valves: every valve's Status carries the same loop statistics
+        wait_stats "$SPAWN_NS" mv1
         st0=$(statuses_json "$n" mv)
         k0=$(ticks "$D")
         r0=$(rss_kb "$D")
@@ -573,31 +742,55 @@ valves_one_service() {
         sleep 0.6
         st1=$(statuses_json "$n" mv)
         stop_pid "$D_T" TERM
+        log "valves: cyclictest -i 200 for $((T_PROC - T_PROC / 2))s (second half of the reference for $n valves)"
+        run_cyclictest 5000 "valves$n-cyclictest-b" 0 $((T_PROC - T_PROC / 2))
+        ct=$(cyclictest_json 5000 "$T_PROC" "$RAW/valves$n-cyclictest-a.hist" "$RAW/valves$n-cyclictest-b.hist")
+        # each half alone: how much cyclictest itself varies between two windows a minute apart (the noise)
+        ct=$(jq -c --argjson a "$(cyclictest_json 5000 $((T_PROC / 2)) "$RAW/valves$n-cyclictest-a.hist")" \
+            --argjson b "$(cyclictest_json 5000 $((T_PROC - T_PROC / 2)) "$RAW/valves$n-cyclictest-b.hist")" \
+            '. + {halves_missed_per_1e4: [$a.missed_per_1e4, $b.missed_per_1e4]}' <<<"$ct")
         js=$(jq -c --argjson n "$n" --argjson a "$st0" --argjson b "$st1" --argjson cpu "$(pct "$k0" "$k1" "$T_PROC")" \
-            --argjson r0 "$(num "$r0")" --argjson r1 "$(num "$r1")" --argjson secs "$T_PROC" \
+            --argjson r0 "$(num "$r0")" --argjson r1 "$(num "$r1")" --argjson secs "$T_PROC" --argjson ct "$ct" \
+            --argjson lead "$STATS_LEAD_S" --argjson warm "$WARMUP_MS" \
             --argjson threads "$(thread_cpu_json "$RAW/valves$n.threads0" "$RAW/valves$n.threads1" "$T_PROC")" '
+            def p4(m; t): if m == null or t == null or m + t == 0 then null else (1e4 * m / (m + t) * 100 | round / 100) end;
             ($a[0]) as $s0 | ($b[0]) as $s1 |
+            (if $s0.overruns == null or $s1.overruns == null then null else $s1.overruns - $s0.overruns end) as $ov |
+            (if $s0.loop_count == null or $s1.loop_count == null then null else $s1.loop_count - $s0.loop_count end) as $tk |
             . + [{valves: $n, seconds: $secs, cpu_pct: $cpu, cpu_pct_per_valve: ($cpu / $n * 10 | round / 10),
              loop_cpu_pct: ([$threads[] | select(.thread == "ecavd-loop") | .cpu_pct] | first // null),
              dds_cpu_pct: ([$threads[] | select(.thread == "ecavd-dds") | .cpu_pct] | first // null),
              answered: ([$b[] | select(.loop_count != null)] | length),
-             overruns_window: (if $s0.overruns == null or $s1.overruns == null then null else $s1.overruns - $s0.overruns end),
-             tick_rate_hz: (if $s0.loop_count == null or $s1.loop_count == null or $s1.t_ns == $s0.t_ns then null
-                            else (($s1.loop_count - $s0.loop_count) / ($s1.t_ns - $s0.t_ns) * 1e10 | round / 10) end),
+             stats_warmup_ms: $warm, stats_lead_s: $lead,
+             overruns_window: $ov, ticks_window: $tk, overruns_per_1e4: p4($ov; $tk),
+             tick_rate_hz: (if $tk == null or $s1.t_ns == $s0.t_ns then null
+                            else ($tk / ($s1.t_ns - $s0.t_ns) * 1e10 | round / 10) end),
              wake_p99_us: $s1.wake_latency_p99_us, wake_max_us: $s1.wake_latency_max_us,
              telemetry_dropped: ([$b[].telemetry_dropped // empty] | add),
-             rss_start_kb: $r0, rss_end_kb: $r1, threads: $threads}]' <<<"$js")
+             rss_start_kb: $r0, rss_end_kb: $r1, threads: $threads,
+             cyclictest: $ct,
+             overruns_vs_cyclictest: (if p4($ov; $tk) == null or $ct.missed_per_1e4 == null then null
+                                      else p4($ov; $tk) <= $ct.missed_per_1e4 end)}]' <<<"$js")
     done
     echo "$js" >"$PARTS/4-valves.json"
     jq -r '
         def f: if . == null then "-" else (. * 10 | round / 10 | tostring) end;
-        "## 4. Valves per service: N valves in one ecavd at 5 kHz
-",
-        "`[service] valves = mv1,...` (one loop thread steps every valve each tick; SCHED_FIFO 80, pinned to CPU '"$CPU"', mlockall; no subscribers). Reference: the N-processes table below, same run.
-",
-        "| valves | answered Status | ecavd CPU % | per valve | loop thread CPU % (of one CPU) | DDS thread CPU % | ticks/s (of 5000) | overruns | wake p99 (us, since start) | wake max (us) | telemetry dropped | RSS start -> end (kB) |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
-        (.[] | "| \(.valves) | \(.answered) | \(.cpu_pct) | \(.cpu_pct_per_valve) | \(.loop_cpu_pct | f) | \(.dds_cpu_pct | f) | \(.tick_rate_hz | f) | \(.overruns_window // "-") | \(.wake_p99_us | f) | \(.wake_max_us | f) | \(.telemetry_dropped // "-") | \(.rss_start_kb) -> \(.rss_end_kb) |"),
+        def f2: if . == null then "-" else (. * 100 | round / 100 | tostring) end;
+        "## 4. Valves per service: N valves in one ecavd at 5 kHz\n",
+        "`[service] valves = mv1,...` (one loop thread steps every valve each tick; SCHED_FIFO 80, pinned to CPU '"$CPU"', mlockall, cpu_dma_latency_us 0, dds_priority 70; no subscribers), each bracketed by `cyclictest -m -p80 -t1 -a '"$CPU"' -i 200 -h '"$HIST_US"'` on the same CPU for the same \(.[0].seconds) s in all, half just before the ecavd run and half just after (the two histograms added up). Reference for CPU: the N-processes table below, same run.\n",
+        "| valves | answered Status | ecavd CPU % | per valve | loop thread CPU % (of one CPU) | DDS thread CPU % | ticks/s (of 5000) | overruns (missed periods) | **overruns per 10^4 periods** | **cyclictest, \(.[0].seconds) s around it: missed periods per 10^4** (missed) | cyclictest: samples >= 200 us per 10^4 (count) | wake p99 / max (us) | cyclictest p99 / max (us) | telemetry dropped | RSS start -> end (kB) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        (.[] | "| \(.valves) | \(.answered) | \(.cpu_pct) | \(.cpu_pct_per_valve) | \(.loop_cpu_pct | f) | \(.dds_cpu_pct | f) | \(.tick_rate_hz | f) | \(.overruns_window // "-") | \(.overruns_per_1e4 | f2) | \(.cyclictest.missed_per_1e4 | f2) (\(.cyclictest.missed_periods // "-")) | \(.cyclictest.late_ge_period_per_1e4 | f2) (\(.cyclictest.late_ge_period // "-")) | \(.wake_p99_us | f) / \(.wake_max_us | f) | \(.cyclictest.p99 | f) / \(.cyclictest.max | f) | \(.telemetry_dropped // "-") | \(.rss_start_kb) -> \(.rss_end_kb) |"),
+        "",
+        (.[] | "- \(.valves) valve(s): overruns \(.overruns_per_1e4 | f2) per 10^4 periods vs cyclictest \(.cyclictest.missed_per_1e4 | f2)" +
+            " (its halves before / after: \(.cyclictest.halves_missed_per_1e4[0] | f2) / \(.cyclictest.halves_missed_per_1e4[1] | f2))" +
+            (if .valves == 4 then ": **target (issue 9) no more overruns than cyclictest: " else ": " end) +
+            (if .overruns_vs_cyclictest == null then "not measured" elif .overruns_vs_cyclictest then "met" else "MISSED" end) +
+            (if .valves == 4 then "**" else "" end) +
+            (if .cyclictest.late_ge_period_per_1e4 != null and .overruns_per_1e4 != null then "; against cyclictest'"'"'s samples >= one period (\(.cyclictest.late_ge_period_per_1e4 | f2), a stricter, unlike count: a sample 3 periods late is 1 sample but 3 missed periods): " + (if .overruns_per_1e4 <= .cyclictest.late_ge_period_per_1e4 then "met" else "MISSED" end) else "" end) +
+            (if (.cyclictest.overflows // 0) > 0 then "; cyclictest had \(.cyclictest.overflows) samples past \(.cyclictest.hist_range_us) us (its missed periods are a lower bound)" else "" end) + "."),
+        "",
+        "Overruns are counted alike: ecavd'"'"'s `Status.overruns` adds the whole periods each late wake-up missed (the loop then resynchronises to the next deadline); cyclictest skips its missed periods too, so its figure is the sum of floor(latency / 200 us) over its histogram. Per 10^4 periods = 10^4 x missed / (ticks + missed). ecavd ran with `[loop] stats_warmup_ms = \(.[0].stats_warmup_ms)` and the window opened after it (percentiles cover the window plus at most \([.[].stats_lead_s] | max) s before it). The runs of a row are one after the other, not simultaneous (two FIFO-80 threads on one CPU would delay each other): on this shared machine, compare a row only with its own cyclictest.",
         "", "The loop thread at N valves against 1 valve is the per-valve cost of a tick (sim step + controller + telemetry push); 100 % of one CPU is the ceiling (RT throttling stops it at 95 %)."' \
         "$PARTS/4-valves.json" >"$PARTS/4-valves.md"
 }
@@ -623,6 +816,9 @@ part_procs() {
             wait_service "bp$i" "${ds[$((i - 1))]}" || log "ecavd bp$i does not answer status yet"
         done
         sleep 2
+        # SPAWN_NS is the last process's start: every process's warm-up is over after it
+        # shellcheck disable=SC2046
+        wait_stats "$SPAWN_NS" $(seq -f 'bp%g' 1 "$n")
         st0s=$(statuses_json "$n")
         k0=0 r0s=0
         for p in "${ds[@]}"; do k0=$((k0 + $(ticks "$p"))); r0s=$((r0s + $(rss_kb "$p"))); done
