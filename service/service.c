@@ -1141,7 +1141,20 @@ out:
 static int create_dds(struct svc *s, char *err, size_t errlen)
 {
     dds_domainid_t dom = s->cfg.domain < 0 ? DDS_DOMAIN_DEFAULT : (dds_domainid_t)s->cfg.domain;
+    /* Cyclone creates its own threads (receive, timed events, delivery queues) with the participant, and
+     * they inherit the creating thread's policy: with dds_priority they get the DDS thread's SCHED_FIFO
+     * priority too, so a command is received as promptly as it is handled. Without the privilege the
+     * policy stays; svc_start then reports the missing privilege for the DDS thread itself. */
+    int old_policy = SCHED_OTHER;
+    struct sched_param old_sp = {0};
+    bool raised = false;
+    if (s->cfg.dds_priority > 0 && pthread_getschedparam(pthread_self(), &old_policy, &old_sp) == 0) {
+        struct sched_param sp = {.sched_priority = s->cfg.dds_priority};
+        raised = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+    }
     s->participant = dds_create_participant(dom, NULL, NULL);
+    if (raised)
+        (void)pthread_setschedparam(pthread_self(), old_policy, &old_sp);
     if (s->participant < 0) {
         snprintf(err, errlen, "DDS participant on domain %d: %s (check CYCLONEDDS_URI)", (int)s->cfg.domain,
                  dds_strretcode(s->participant));
