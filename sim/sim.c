@@ -51,24 +51,19 @@ static int rhs(realtype t, N_Vector y, N_Vector ydot, void *user_data)
  * perturbed together (Curtis-Powell-Reid grouping), 8 right-hand sides instead of 14. The row sets follow
  * the dependencies in model_rhs(); test_sim_jacobian checks them against the full difference quotient. */
 static const int jac_groups[][5] = {
-    {Y_I0, Y_I1, Y_V, -1},
-    {Y_B0, Y_R1, Y_C0, Y_C1, -1},
-    {Y_B1, Y_R0, -1},
-    {Y_X, -1},
-    {Y_PS, -1},
-    {Y_PA, -1},
-    {Y_PB, -1},
-    {Y_W, -1},
+    {Y_I0, Y_I1, Y_V, -1}, {Y_B0, Y_C1, -1}, {Y_B1, Y_C0, -1}, {Y_R0, Y_W, -1},
+    {Y_R1, Y_X, -1},       {Y_PS, -1},       {Y_PA, -1},       {Y_PB, -1},
 };
 
-/* rows that column j reaches, -1 terminated */
+/* rows that column j reaches, -1 terminated (the coil rows from B and B_r: the coupled eddy loop,
+ * coil.tau_eddy_ms > 0; zero otherwise) */
 static const int jac_rows[Y_N][6] = {
     [Y_I0] = {Y_I0, Y_B0, Y_R0, Y_C0, -1},
     [Y_I1] = {Y_I1, Y_B1, Y_R1, Y_C1, -1},
-    [Y_B0] = {Y_B0, Y_V, -1},
-    [Y_B1] = {Y_B1, Y_V, -1},
-    [Y_R0] = {Y_B0, Y_R0, -1},
-    [Y_R1] = {Y_B1, Y_R1, -1},
+    [Y_B0] = {Y_I0, Y_B0, Y_V, -1},
+    [Y_B1] = {Y_I1, Y_B1, Y_V, -1},
+    [Y_R0] = {Y_I0, Y_B0, Y_R0, -1},
+    [Y_R1] = {Y_I1, Y_B1, Y_R1, -1},
     [Y_X] = {Y_V, Y_PS, Y_PA, Y_PB, -1},
     [Y_V] = {Y_X, Y_V, -1},
     [Y_PS] = {Y_V, Y_PS, Y_PA, Y_PB, -1},

@@ -94,6 +94,9 @@ void model_init(struct model *m, const struct sim_params *p)
     m->bsat = v[SP_COIL_BSAT];
     m->isat = v[SP_COIL_ISAT];
     m->taub = v[SP_COIL_TAUB] * 1e-3;
+    m->taue = v[SP_COIL_TAUE] * 1e-3;
+    m->l_mag = m->taue > 0.0 ? (1.0 - v[SP_COIL_LEAK]) * m->l : 0.0;
+    m->c_flux = m->l_mag * m->isat / m->bsat;
     m->brem = v[SP_COIL_BREM];
     m->irem = v[SP_COIL_IREM];
     m->taurem = v[SP_COIL_TAUREM] * 1e-3;
@@ -263,8 +266,20 @@ int model_rhs(const struct model *m, const struct model_input *in, const double 
 
         vcoil[k] = vk;
         ydot[Y_C0 + k] = m->c_s > 0.0 ? ((in->supply_v - vsup) / m->r_in - gain * i) / m->c_s : 0.0;
-        ydot[Y_I0 + k] = (vk - m->r_eff[k] * i) / m->l_eff[k];
-        ydot[Y_B0 + k] = (m->bsat * tanh(im / m->isat) + br - b) / m->taub;
+        if (m->taue > 0.0) {
+            /* Eddy-current loop of the solid core coupled to the coil (a shorted secondary): the core flux
+             * lags the drive with taue, and its change links the turns, fg c dB/dt, so the coil's own
+             * inductance is only the leakage. Linear core: the transformer equations with L = l_leak + l_mag,
+             * eddy resistance l_mag / taue. */
+            double db = (m->bsat * tanh(im / m->isat) + br - b) / m->taue;
+            double fg = m->field_gain[k];
+
+            ydot[Y_B0 + k] = db;
+            ydot[Y_I0 + k] = (vk - m->r_eff[k] * i - fg * m->c_flux * db) / (m->l_eff[k] - fg * m->l_mag);
+        } else {
+            ydot[Y_I0 + k] = (vk - m->r_eff[k] * i) / m->l_eff[k];
+            ydot[Y_B0 + k] = (m->bsat * tanh(im / m->isat) + br - b) / m->taub;
+        }
         ydot[Y_R0 + k] = g2 / (1.0 + g2) * (m->brem * tanh(im / m->irem) - br) / m->taurem;
         tau[k] = sim_mr_yield_stress_pa(sqrt(b * b + 1e-8));
         f_clutch[k] = m->face_area * tau[k] * tanh(slip / m->vslip);

@@ -32,6 +32,10 @@ struct model {
     double reinit_dv; /* coil voltage change that restarts the integrator, V */
     double c_s, r_in; /* supply capacitor (0: ideal supply) and the supply's internal resistance */
     double r, l, r_line, bsat, isat, taub, brem, irem, taurem, igate;
+    /* coupled eddy-current loop (coil.tau_eddy_ms > 0; else taue = 0 and the lag is taub): the flux lags
+     * with taue and its change induces c_flux dB/dt in the coil, whose own inductance is the leakage
+     * l - l_mag; c_flux = l_mag i_sat / b_sat (flux linkage per tesla, V s / T) */
+    double taue, l_mag, c_flux;
     /* per coil, changed by faults */
     double r_eff[SIM_NCOILS], l_eff[SIM_NCOILS], field_gain[SIM_NCOILS];
     /* clutch */

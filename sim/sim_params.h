@@ -24,6 +24,10 @@
       "assumed: current scale of the B(i) curve: about 1.2 T at the 55 V peak, 0.5 T at the 12 V hold")      \
     X(COIL_TAUB, "coil.tau_b_ms", "ms", 0.2, 0.2, 0.2, 0.001, 100.0,                                         \
       "assumed: eddy-current lag of the flux in the solid AISI 1008 cores (5.3)")                            \
+    X(COIL_TAUE, "coil.tau_eddy_ms", "ms", 0.0, 0.0, 0.0, 0.0, 100.0,                                        \
+      "assumed: core eddy loop coupled to the coil, replaces tau_b; 0 = off (no fit, README)")               \
+    X(COIL_LEAK, "coil.leak_frac", "1", 0.1, 0.1, 0.1, 0.01, 0.99,                                           \
+      "assumed: leakage share of coil.l_mh (not linking the core); only with tau_eddy_ms > 0")               \
     X(COIL_BREM, "coil.b_rem_max_t", "T", 0.08, 0.08, 0.08, 0.0, 1.0,                                        \
       "assumed: remanence left in the core; residual field delays the next move (6.5.1, 6.7, Figure 6.16)")  \
     X(COIL_IREM, "coil.i_rem_a", "A", 3.0, 3.0, 3.0, 0.01, 100.0,                                            \

@@ -17,7 +17,8 @@ foreach(case yield_stress yield_stress_clamp oring_friction orifice_turbulent or
 endforeach()
 
 ecav_sim_test_program(test_sim_model test_model.c)
-foreach(case poppet_open_close poppet_spring_return poppet_flow_path2 hand_set_position no_disk_no_motion coil_directions remanence coil_faults
+foreach(case poppet_open_close poppet_spring_return poppet_flow_path2 hand_set_position no_disk_no_motion coil_directions remanence eddy_loop
+             coil_faults
              solver_failure bad_inputs params_checks supply_capacitor)
   ecav_add_test(NAME sim_model_${case} COMMAND test_sim_model ${case} LABELS sim TIMEOUT 60)
 endforeach()

@@ -85,6 +85,8 @@ static void jacobian_pattern(void **state)
                                         ECAV_SIM_PARAMS_DIR "/flowforce_poppet_generated.csv",
                                         "flowforce.model", "table", NULL};
     static const char *const path2[] = {"hyd.flow_path", "2", NULL};
+    /* the coupled eddy-current loop: the coil rows read B and B_r */
+    static const char *const eddy[] = {"coil.tau_eddy_ms", "3", NULL};
 
     (void)state;
     check_kind(SIM_ACTUATOR, NULL);
@@ -93,6 +95,9 @@ static void jacobian_pattern(void **state)
     check_kind(SIM_POPPET, path2);
     check_kind(SIM_SPOOL, NULL);
     check_kind(SIM_SPOOL, table);
+    check_kind(SIM_ACTUATOR, eddy);
+    check_kind(SIM_POPPET, eddy);
+    check_kind(SIM_SPOOL, eddy);
 }
 
 static const struct CMUnitTest tests[] = {

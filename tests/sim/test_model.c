@@ -1,5 +1,6 @@
 /* The model through its public API: poppet opening and closing by peak and hold, spring return, the
- * position coming from forces (no disk speed, no motion), remanence, coil faults, solver failure. */
+ * position coming from forces (no disk speed, no motion), remanence, the coupled eddy-current loop, coil
+ * faults, solver failure. */
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>
@@ -325,6 +326,90 @@ static void remanence(void **state)
     rig_close(&r);
 }
 
+/* Hold the open coil of the actuator at 12 V until steady, then switch it to polarity pol (0: bridge off)
+ * for ms milliseconds. Returns the outputs at the end; *b_hold, *br_hold: the fields at the end of the hold.
+ */
+static void hold_then(struct rig *r, int pol, double ms, double *b_hold, double *br_hold,
+                      struct sim_outputs *o)
+{
+    r->in.supply_v = 55.0;
+    drive(&r->in, SIM_COIL_OPEN, 12.0 / 55.0);
+    run(r, 50.0, 0, 1, o);
+    *b_hold = o->b_t[SIM_COIL_OPEN];
+    *br_hold = o->b_rem_t[SIM_COIL_OPEN];
+    drive(&r->in, -1, 0.0);
+    r->in.coil_polarity[SIM_COIL_OPEN] = pol;
+    r->in.coil_duty[SIM_COIL_OPEN] = pol ? 1.0 : 0.0;
+    run(r, ms, 0, 1, o);
+}
+
+/* coil.tau_eddy_ms: the eddy-current loop of the core coupled to the coil (sim_model.c). Released from the
+ * hold, the coil current collapses at once (the loop carries the core's MMF) and the flux decays with
+ * tau_eddy (the lag equation with the drive at zero: (B - B_r) / (B0 - B_r) = exp(-t / tau)), where the
+ * uncoupled 0.2 ms lag has long finished; a reverse pulse pulls the flux through zero well within tau / 2, a
+ * long one leaves it reversed; at turn-on the coil sees only its leakage inductance, so the current rises
+ * faster than with the whole L, and the flux slower. */
+static void eddy_loop(void **state)
+{
+    static const char *const eddy[] = {"coil.tau_eddy_ms", "4", NULL};
+    const double tau_ms = 4.0;
+    struct rig r;
+    struct sim_outputs o, o0;
+    double b0, br0, b0u, br0u, rel;
+
+    (void)state;
+    rig_open(&r, SIM_ACTUATOR, eddy);
+    hold_then(&r, 0, 0.4, &b0, &br0, &o);
+    print_message("eddy loop: hold B %.4f T (B_r %.4f T); 0.4 ms after release i = %.4f A\n", b0, br0,
+                  o.coil_a[SIM_COIL_OPEN]);
+    assert_true(b0 > 0.3);
+    assert_true(fabs(o.coil_a[SIM_COIL_OPEN]) < 0.1);
+    run(&r, tau_ms - 0.4, 0, 1, &o);
+    rel = (o.b_t[SIM_COIL_OPEN] - o.b_rem_t[SIM_COIL_OPEN]) / (b0 - br0);
+    print_message("eddy loop: (B - B_r) / (B0 - B_r) after tau = %.4f (exp(-1) = 0.3679)\n", rel);
+    assert_near(rel, exp(-1.0), 0.04);
+    rig_close(&r);
+
+    rig_open(&r, SIM_ACTUATOR, NULL);
+    hold_then(&r, 0, tau_ms, &b0u, &br0u, &o0);
+    rel = (o0.b_t[SIM_COIL_OPEN] - o0.b_rem_t[SIM_COIL_OPEN]) / (b0u - br0u);
+    print_message("uncoupled lag: (B - B_r) / (B0 - B_r) after %.0f ms = %.5f\n", tau_ms, rel);
+    assert_true(fabs(rel) < 0.01);
+    assert_near(b0u, b0, 0.01 * b0); /* the same steady hold */
+    rig_close(&r);
+
+    /* reverse pulse of tau / 2: through zero; released instead, still above half the hold field */
+    rig_open(&r, SIM_ACTUATOR, eddy);
+    hold_then(&r, -1, 0.5 * tau_ms, &b0, &br0, &o);
+    print_message("eddy loop: B after a %.1f ms reverse pulse %.4f T\n", 0.5 * tau_ms, o.b_t[SIM_COIL_OPEN]);
+    assert_true(o.b_t[SIM_COIL_OPEN] < 0.0);
+    run(&r, 3.0 * tau_ms, 0, 1, &o); /* still reversed: too long a pulse magnetises the other way */
+    print_message("eddy loop: B after a %.1f ms reverse pulse %.4f T\n", 3.5 * tau_ms, o.b_t[SIM_COIL_OPEN]);
+    assert_true(o.b_t[SIM_COIL_OPEN] < -b0);
+    rig_close(&r);
+    rig_open(&r, SIM_ACTUATOR, eddy);
+    hold_then(&r, 0, 0.5 * tau_ms, &b0, &br0, &o);
+    assert_true(o.b_t[SIM_COIL_OPEN] - br0 > 0.5 * (b0 - br0));
+    rig_close(&r);
+
+    /* turn-on at 55 V from rest, 0.2 ms */
+    rig_open(&r, SIM_ACTUATOR, eddy);
+    r.in.supply_v = 55.0;
+    drive(&r.in, SIM_COIL_OPEN, 1.0);
+    run(&r, 0.2, 0, 1, &o);
+    rig_close(&r);
+    rig_open(&r, SIM_ACTUATOR, NULL);
+    r.in.supply_v = 55.0;
+    drive(&r.in, SIM_COIL_OPEN, 1.0);
+    run(&r, 0.2, 0, 1, &o0);
+    rig_close(&r);
+    print_message("turn-on 0.2 ms: i %.3f A, B %.4f T coupled; i %.3f A, B %.4f T uncoupled\n",
+                  o.coil_a[SIM_COIL_OPEN], o.b_t[SIM_COIL_OPEN], o0.coil_a[SIM_COIL_OPEN],
+                  o0.b_t[SIM_COIL_OPEN]);
+    assert_true(o.coil_a[SIM_COIL_OPEN] > o0.coil_a[SIM_COIL_OPEN]);
+    assert_true(o.b_t[SIM_COIL_OPEN] < o0.b_t[SIM_COIL_OPEN]);
+}
+
 /* An open coil carries no current; a shorted one draws far more than the 2.7 A hold and makes no field. */
 static void coil_faults(void **state)
 {
@@ -456,9 +541,10 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(poppet_open_close), cmocka_unit_test(poppet_spring_return),
     cmocka_unit_test(poppet_flow_path2), cmocka_unit_test(hand_set_position),
     cmocka_unit_test(no_disk_no_motion), cmocka_unit_test(coil_directions),
-    cmocka_unit_test(remanence),         cmocka_unit_test(coil_faults),
-    cmocka_unit_test(solver_failure),    cmocka_unit_test(bad_inputs),
-    cmocka_unit_test(supply_capacitor),  cmocka_unit_test(params_checks),
+    cmocka_unit_test(remanence),         cmocka_unit_test(eddy_loop),
+    cmocka_unit_test(coil_faults),       cmocka_unit_test(solver_failure),
+    cmocka_unit_test(bad_inputs),        cmocka_unit_test(supply_capacitor),
+    cmocka_unit_test(params_checks),
 };
 
 SIM_TEST_MAIN("sim_model", tests)
