@@ -1,4 +1,5 @@
-/* ecavmon: live view of a valve's telemetry, and a lossless CSV recording of every sample. */
+/* ecavmon: live view of a valve's telemetry, and a lossless CSV recording of every sample; says when the
+ * valve's Status heartbeat stops (its deadline QoS is missed) and when it comes back. */
 #include <errno.h>
 #include <inttypes.h>
 #include <math.h>
@@ -26,6 +27,7 @@
 #define PLAIN_PERIOD_NS   1000000000 /* one line per second otherwise */
 #define WAIT_SLICE_MS     100        /* longest wait, so signals and display stay responsive */
 #define WAITING_HINT_NS   3000000000 /* say what we wait for when nothing came for this long */
+#define STATUS_TAKE_MAX   16         /* Status samples taken per look */
 #define EXIT_OK           0
 #define EXIT_RUNTIME      1
 #define EXIT_USAGE        2
@@ -69,6 +71,20 @@ struct mon {
     bool done; /* --count reached */
 };
 
+/* The Status heartbeat of the valve: a reader of our own with the topic's deadline QoS
+ * (ECAV_STATUS_DEADLINE_MS, twice the service's heartbeat), whose requested-deadline-missed status says the
+ * service went silent. */
+struct status_watch {
+    dds_entity_t topic, reader; /* 0: not available (ecavmon works on without it) */
+    bool have;                  /* a live Status of our valve has arrived */
+    dds_instance_handle_t ih;   /* its instance */
+    int64_t last_ns;            /* when we last took one */
+    bool silent;                /* deadline missed, no Status since */
+    uint64_t silences;          /* silent episodes */
+    int64_t silent_total_ns;    /* over the episodes that ended */
+    int64_t silent_max_ns;
+};
+
 static volatile sig_atomic_t stop_signal;
 
 static void on_signal(int sig)
@@ -103,6 +119,12 @@ static void help(void)
         "    summary goes to stderr:\n"
         "        " PROG ": received N samples in B batches, lost M samples in G gaps, service dropped D\n"
         "    D counts the samples the service itself dropped before DDS while " PROG " was listening.\n"
+        "\n"
+        "    It also watches the valve's Status, which the service republishes every 500 ms (deadline QoS\n"
+        "    1 s). When no Status came for the deadline it says so on stderr, and again when it is back:\n"
+        "        " PROG ": no status from valve ID for 1.0 s: service down or unreachable\n"
+        "        " PROG ": valve ID status back after 3.2 s\n"
+        "    and the summary then adds how often and how long the status was silent.\n"
         "\n"
         "    The CSV has one row per sample and this header:\n"
         "        " CSV_HEADER
@@ -364,7 +386,93 @@ static int close_csv(struct mon *m)
     return m->csv_errno;
 }
 
-static int monitor(struct ecav_client *c, struct mon *m, FILE *live, bool tty)
+static int status_watch_open(struct status_watch *w, struct ecav_client *c)
+{
+    dds_entity_t pp = ecav_client_participant(c);
+    dds_qos_t *q;
+
+    memset(w, 0, sizeof(*w));
+    w->topic = ecav_topic_create(pp, ECAV_T_STATUS);
+    if (w->topic < 0)
+        return w->topic;
+    q = ecav_qos(ECAV_T_STATUS);
+    if (q == NULL) {
+        dds_delete(w->topic);
+        w->topic = 0;
+        return DDS_RETCODE_OUT_OF_RESOURCES;
+    }
+    w->reader = dds_create_reader(pp, w->topic, q, NULL);
+    dds_delete_qos(q);
+    if (w->reader < 0) {
+        dds_return_t r = w->reader;
+        dds_delete(w->topic);
+        w->topic = w->reader = 0;
+        return r;
+    }
+    return 0;
+}
+
+static void clear_live(FILE *live, bool tty)
+{
+    if (live != NULL && tty)
+        fputs("\r\033[K", live);
+}
+
+/* Take the Status samples that arrived, and look at the deadline status: report a silence once when it
+ * starts and once when our valve's Status comes back. */
+static void status_watch_poll(struct status_watch *w, const char *valve_id, FILE *live, bool tty)
+{
+    void *buf[STATUS_TAKE_MAX];
+    dds_sample_info_t info[STATUS_TAKE_MAX];
+    dds_requested_deadline_missed_status_t dl;
+    int64_t now;
+    int n;
+
+    if (w->reader <= 0)
+        return;
+    do {
+        memset(buf, 0, sizeof(buf));
+        n = dds_take(w->reader, buf, info, STATUS_TAKE_MAX, STATUS_TAKE_MAX);
+        if (n <= 0)
+            break;
+        now = mono_ns();
+        for (int i = 0; i < n; i++) {
+            const ecav_Status *st = buf[i];
+            if (!info[i].valid_data || strcmp(st->valve_id, valve_id) != 0)
+                continue;
+            if (w->silent) {
+                int64_t gap = now - w->last_ns;
+                clear_live(live, tty);
+                fprintf(stderr, PROG ": valve %s status back after %.1f s\n", valve_id, (double)gap * 1e-9);
+                w->silent = false;
+                w->silent_total_ns += gap;
+                if (gap > w->silent_max_ns)
+                    w->silent_max_ns = gap;
+            }
+            w->have = true;
+            w->ih = info[i].instance_handle;
+            w->last_ns = now;
+        }
+        dds_return_loan(w->reader, buf, n);
+    } while (n == STATUS_TAKE_MAX);
+
+    if (dds_get_requested_deadline_missed_status(w->reader, &dl) < 0 || dl.total_count_change == 0)
+        return;
+    now = mono_ns();
+    /* The status names the last instance that missed; with several valves on the domain ours may have missed
+     * in the same period: then our own arrival time says so (DDS re-reports a silent instance every deadline
+     * period). */
+    if (!w->have || w->silent ||
+        (dl.last_instance_handle != w->ih && now - w->last_ns < (int64_t)ECAV_STATUS_DEADLINE_MS * 1000000))
+        return;
+    w->silent = true;
+    w->silences++;
+    clear_live(live, tty);
+    fprintf(stderr, PROG ": no status from valve %s for %.1f s: service down or unreachable\n", valve_id,
+            (double)(now - w->last_ns) * 1e-9);
+}
+
+static int monitor(struct ecav_client *c, struct mon *m, struct status_watch *w, FILE *live, bool tty)
 {
     const struct args *a = m->a;
     const int64_t start = mono_ns();
@@ -393,6 +501,7 @@ static int monitor(struct ecav_client *c, struct mon *m, FILE *live, bool tty)
             fprintf(stderr, PROG ": reading telemetry failed: %s\n", strerror(-r));
             return EXIT_RUNTIME;
         }
+        status_watch_poll(w, a->valve_id, live, tty);
         now = mono_ns();
         if (m->csv_fd >= 0 && now >= next_flush) {
             csv_flush(m);
@@ -471,14 +580,34 @@ int main(int argc, char **argv)
         live = m.csv_fd == STDOUT_FILENO ? stderr : stdout;
     bool tty = live != NULL && isatty(fileno(live));
 
-    rc = monitor(c, &m, live, tty);
+    struct status_watch w;
+    if ((r = status_watch_open(&w, c)) < 0)
+        fprintf(stderr, PROG ": cannot watch the status heartbeat (%s); monitoring telemetry only\n",
+                dds_strretcode(r));
+    rc = monitor(c, &m, &w, live, tty);
     unsigned domain = (unsigned)ecav_client_domain_id(c);
-    ecav_client_destroy(c);
+    int64_t end_ns = mono_ns();
+    ecav_client_destroy(c); /* deletes our reader and topic with the participant */
 
     int werr = close_csv(&m);
     if (werr != 0) {
         fprintf(stderr, PROG ": writing the CSV to '%s' failed: %s\n", a.csv_path, strerror(werr));
         rc = EXIT_RUNTIME;
+    }
+    /* (before the "received" line, which scripts read as the last line) */
+    if (w.silences > 0) {
+        int64_t total = w.silent_total_ns, longest = w.silent_max_ns;
+        if (w.silent) {
+            total += end_ns - w.last_ns;
+            if (end_ns - w.last_ns > longest)
+                longest = end_ns - w.last_ns;
+        }
+        fprintf(stderr,
+                PROG ": status of valve %s went silent %" PRIu64
+                     " times (no Status for %d ms), %.1f s in all, "
+                     "longest %.1f s%s\n",
+                a.valve_id, w.silences, ECAV_STATUS_DEADLINE_MS, (double)total * 1e-9, (double)longest * 1e-9,
+                w.silent ? "; still silent at exit" : "");
     }
     fprintf(stderr,
             PROG ": received %" PRIu64 " samples in %" PRIu64 " batches, lost %" PRIu64 " samples in %" PRIu64

@@ -3,6 +3,8 @@
 #include "ecav/controller.h"
 
 #include <errno.h>
+#include <inttypes.h>
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -36,6 +38,8 @@
 #define TIME_MS_ABS   10000.0 /* any supervision time */
 #define SLEW_MM_S_ABS 1.0e6
 #define FILTER_HZ_ABS 5000.0
+#define VALID_MS_ABS  3600000.0 /* the longest dead-man a config may allow: an hour */
+#define MISSING_ABS   1000.0    /* missing samples held */
 
 enum coil_phase { PH_OFF = 0, PH_PEAK, PH_HOLD, PH_REVERSE, PH_PROP };
 
@@ -75,10 +79,27 @@ struct ctl {
     int active_coil;    /* -1 none, ECAV_COIL_OPEN or ECAV_COIL_CLOSE */
     double last_error_mm;
 
-    /* Position estimate. */
+    /* Position estimate, from the readings used (fresh and plausible). */
     int have_x;
-    double x_prev;
-    double v_filt; /* mm/s */
+    double x_prev;   /* last reading used: also the value held over a missing or implausible one */
+    int64_t v_dt_ns; /* time since it */
+    double v_filt;   /* mm/s */
+
+    /* Reading plausibility: the previous finite position reading, used or not. */
+    int have_raw;
+    double x_raw_prev;
+    int64_t raw_dt_ns;  /* time since it */
+    int64_t prev_dt_ns; /* dt of the previous step */
+    int glitch_active;  /* implausible steps recurring: since glitch_ns, the last quiet_ns ago */
+    int64_t glitch_ns;
+    int64_t quiet_ns;
+
+    /* Missing samples (NaN readings): how many in a row, and the value held meanwhile. */
+    unsigned miss_x;
+    unsigned miss_a[ECAV_NCOILS];
+    unsigned miss_p;
+    int have_a[ECAV_NCOILS], have_p;
+    double held_a[ECAV_NCOILS], held_p;
 
     /* Supervision timers. */
     int64_t oc_ns[ECAV_NCOILS];
@@ -195,6 +216,11 @@ void ctl_config_default(enum ecav_valve_type type, struct ctl_config *ret)
     c.limits.following_error_mm = 1.0;
     c.limits.following_error_ms = 200.0;
     c.limits.setpoint_slew_mm_s = 0.0; /* steps are part of the experiments (EXP_STEP, proportional) */
+    c.limits.valid_for_ms_max = 60000.0;
+    /* 2.8x the thesis's fastest transition (1.8 m/s), 1.6x the disk rim at 1200 rpm: see the essay. */
+    c.limits.position_rate_max_mm_s = 5000.0;
+    c.limits.position_glitch_ms = 1.0;
+    c.limits.missing_samples_max = 3.0;
 
     /* Position loop, in force-demand units (1 = the force at current_full_a, ~63 N on the model). Tuned on
      * the sim/ model with tests/bench/ctl_bench.c; see the essay for the figures. */
@@ -273,6 +299,15 @@ static int limits_validate(const struct ctl_limits *l, char *err, size_t errlen)
     CHECK("limits.following_error_mm", l->following_error_mm, 0.001, 2.0 * SENSOR_MM_ABS, "mm");
     CHECK("limits.following_error_ms", l->following_error_ms, 0.0, TIME_MS_ABS, "ms");
     CHECK("limits.setpoint_slew_mm_s", l->setpoint_slew_mm_s, 0.0, SLEW_MM_S_ABS, "mm/s");
+    CHECK("limits.valid_for_ms_max", l->valid_for_ms_max, 1.0, VALID_MS_ABS, "ms");
+    CHECK("limits.position_rate_max_mm_s", l->position_rate_max_mm_s, 0.0, SLEW_MM_S_ABS, "mm/s");
+    CHECK("limits.position_glitch_ms", l->position_glitch_ms, 0.0, TIME_MS_ABS, "ms");
+    CHECK("limits.missing_samples_max", l->missing_samples_max, 0.0, MISSING_ABS, "samples");
+    if (l->missing_samples_max != floor(l->missing_samples_max)) {
+        set_msg(err, errlen, "limits.missing_samples_max: %g is not an integer in [0, %g] samples",
+                l->missing_samples_max, MISSING_ABS);
+        return -EINVAL;
+    }
     return 0;
 }
 
@@ -512,6 +547,11 @@ static int check_position(const struct ctl *c, const struct ctl_command *cmd, ch
 
 static int apply_motion(struct ctl *c, const struct ctl_command *cmd, char *reason, size_t reasonlen)
 {
+    if ((double)cmd->valid_for_ms > c->cfg.limits.valid_for_ms_max) {
+        set_msg(reason, reasonlen, "valid_for_ms: %" PRIu32 " outside [0, %g] (0: until replaced)",
+                cmd->valid_for_ms, c->cfg.limits.valid_for_ms_max);
+        return -EINVAL;
+    }
     if (cmd->kind == CTL_CMD_SET_POSITION) {
         int r = check_position(c, cmd, reason, reasonlen);
 
@@ -546,6 +586,8 @@ static void do_reset(struct ctl *c)
     }
     c->stuck_ns = 0;
     c->expect_motion = 0;
+    c->glitch_active = 0;
+    c->glitch_ns = c->quiet_ns = 0;
     loop_reset(c);
 }
 
@@ -702,12 +744,133 @@ static uint32_t lowest_bit(uint32_t v)
     return v & (~v + 1u);
 }
 
-/* Supervision of this tick's readings; a fault latches FAULT (or stays ESTOP) with the coils off. */
-static void supervise(struct ctl *c, const struct ctl_input *in, int64_t dt_ns, int same_reading)
+/* What this tick's position reading is, after the missing-sample hold and the plausibility check. */
+enum pos_status {
+    POS_FRESH = 0,   /* a finite reading, used */
+    POS_IMPLAUSIBLE, /* finite, but moved faster than position_rate_max_mm_s: the last good one is used */
+    POS_HELD,        /* missing (NaN), held at the last good one */
+    POS_MISSING,     /* missing beyond missing_samples_max, or with nothing to hold: fault */
+    POS_INFINITE,    /* +-inf: fault */
+};
+
+struct pos_check {
+    enum pos_status st;
+    double raw;       /* the reading as given */
+    int same_reading; /* bit-identical to the previous finite reading */
+    int glitch_trip;  /* implausible readings recurred for position_glitch_ms */
+    double jump_mm;   /* the last implausible step, for the reason */
+    int64_t jump_ns;
+};
+
+/* Missing-sample hold of one channel: a NaN is replaced by the last good value at most missing_samples_max
+ * times in a row. 0, or 1 when it is missing beyond that (or has no good value yet). */
+static int hold_missing(const struct ctl *c, double *v, double *held, int *have, unsigned *miss)
+{
+    if (isnan(*v)) {
+        if (*miss < UINT_MAX)
+            (*miss)++;
+        if (*have && *miss <= (unsigned)c->cfg.limits.missing_samples_max) {
+            *v = *held;
+            return 0;
+        }
+        return 1;
+    }
+    *miss = 0;
+    if (isfinite(*v)) {
+        *held = *v;
+        *have = 1;
+    }
+    return 0;
+}
+
+/* The position reading of this tick: hold a missing one, judge its plausibility against the previous
+ * reading, and write the value the loop uses into *x. */
+static void check_position_reading(struct ctl *c, double *x, int64_t dt_ns, struct pos_check *r)
 {
     const struct ctl_limits *l = &c->cfg.limits;
-    const struct ecav_sensors *s = &in->sensors;
-    double x = s->position_mm;
+    const double v = *x;
+    int implausible = 0;
+
+    memset(r, 0, sizeof(*r));
+    r->raw = v;
+    if (c->have_raw)
+        c->raw_dt_ns += dt_ns;
+    if (c->have_x)
+        c->v_dt_ns += dt_ns;
+    if (c->glitch_active)
+        c->glitch_ns += dt_ns;
+
+    if (isnan(v)) {
+        double held = c->x_prev;
+
+        r->st = hold_missing(c, x, &held, &c->have_x, &c->miss_x) ? POS_MISSING : POS_HELD;
+        return;
+    }
+    c->miss_x = 0;
+    if (!isfinite(v)) {
+        r->st = POS_INFINITE;
+        return;
+    }
+    if (c->have_raw) {
+        double jump = fabs(v - c->x_raw_prev);
+        /* The time the valve had for the move: since the previous reading, or, after a late step followed by
+         * a quick one, the longer interval before it (a backend that integrates over the interval before it
+         * is read, as the simulation does, shows in this reading the motion of the previous interval). */
+        int64_t span_ns = c->raw_dt_ns + (c->prev_dt_ns > dt_ns ? c->prev_dt_ns - dt_ns : 0);
+
+        r->same_reading = memcmp(&v, &c->x_raw_prev, sizeof(v)) == 0;
+        if (l->position_rate_max_mm_s > 0.0 &&
+            jump > l->position_rate_max_mm_s * ((double)span_ns / (double)NS_PER_S)) {
+            implausible = 1;
+            r->jump_mm = jump;
+            r->jump_ns = span_ns;
+        }
+    }
+    c->x_raw_prev = v;
+    c->raw_dt_ns = 0;
+    c->have_raw = 1;
+
+    /* An episode of implausible steps: it ends after position_glitch_ms without one; it faults when one
+     * comes position_glitch_ms or more after the episode began. */
+    if (implausible) {
+        if (!c->glitch_active) {
+            c->glitch_active = 1;
+            c->glitch_ns = 0;
+        }
+        c->quiet_ns = 0;
+        r->glitch_trip = c->glitch_ns >= ms_to_ns(l->position_glitch_ms);
+    } else if (c->glitch_active) {
+        c->quiet_ns += dt_ns;
+        if (c->quiet_ns > ms_to_ns(l->position_glitch_ms))
+            c->glitch_active = 0;
+    }
+
+    if (implausible && c->have_x) {
+        r->st = POS_IMPLAUSIBLE;
+        *x = c->x_prev;
+        return;
+    }
+    /* A reading used: the velocity estimate (backward difference through a first-order low-pass). */
+    r->st = POS_FRESH;
+    if (c->have_x) {
+        double dt = (double)c->v_dt_ns / (double)NS_PER_S;
+        double tau = 1.0 / (2.0 * M_PI * c->cfg.gains.velocity_filter_hz);
+        double a = dt / (tau + dt);
+
+        c->v_filt += a * ((v - c->x_prev) / dt - c->v_filt);
+    }
+    c->x_prev = v;
+    c->v_dt_ns = 0;
+    c->have_x = 1;
+}
+
+/* Supervision of this tick's readings (s: after the missing-sample hold); a fault latches FAULT (or stays
+ * ESTOP) with the coils off. */
+static void supervise(struct ctl *c, const struct ctl_input *in, const struct ecav_sensors *s,
+                      const struct pos_check *pc, const int *miss_a, int miss_p, int64_t dt_ns)
+{
+    const struct ctl_limits *l = &c->cfg.limits;
+    double x = pc->raw;
 
     if (in->faults) {
         uint32_t b = lowest_bit(in->faults);
@@ -723,16 +886,35 @@ static void supervise(struct ctl *c, const struct ctl_input *in, int64_t dt_ns, 
 
         latch_fault(c, s->faults, "%s: raised by the backend (faults 0x%08x)", ecav_fault_name(b), s->faults);
     }
-    if (!isfinite(x)) {
+    if (pc->st == POS_MISSING) {
+        if (c->miss_x > (unsigned)l->missing_samples_max)
+            latch_fault(c, ECAV_FAULT_POSITION_SENSOR,
+                        "position_sensor: no reading for %u samples in a row (missing_samples_max %g)",
+                        c->miss_x, l->missing_samples_max);
+        else
+            latch_fault(c, ECAV_FAULT_POSITION_SENSOR,
+                        "position_sensor: no reading (nan) and none before it");
+    } else if (pc->st == POS_INFINITE) {
         latch_fault(c, ECAV_FAULT_POSITION_SENSOR, "position_sensor: reading %g mm is not finite", x);
-    } else if (!(x >= l->position_sensor_min_mm && x <= l->position_sensor_max_mm)) {
+    } else if (pc->st != POS_HELD && !(x >= l->position_sensor_min_mm && x <= l->position_sensor_max_mm)) {
         latch_fault(c, ECAV_FAULT_POSITION_SENSOR, "position_sensor: reading %g mm outside [%g, %g] mm", x,
                     l->position_sensor_min_mm, l->position_sensor_max_mm);
+    } else if (pc->glitch_trip) {
+        latch_fault(c, ECAV_FAULT_POSITION_SENSOR,
+                    "position_sensor: implausible for %g ms (%g mm, %g mm in %g ms: above %g mm/s)",
+                    (double)c->glitch_ns / (double)NS_PER_MS, x, pc->jump_mm,
+                    (double)pc->jump_ns / (double)NS_PER_MS, l->position_rate_max_mm_s);
     }
 
     for (int i = 0; i < ECAV_NCOILS; i++) {
         double a = s->coil_a[i];
 
+        if (miss_a[i]) {
+            latch_fault(c, ECAV_FAULT_SENSOR, "sensor: coil_a[%s] no reading for %u samples in a row%s",
+                        coil_name(i), c->miss_a[i], c->have_a[i] ? "" : " (none before)");
+            c->oc_ns[i] = 0;
+            continue;
+        }
         if (!isfinite(a)) {
             latch_fault(c, ECAV_FAULT_SENSOR, "sensor: coil_a[%s] reading %g A is not finite", coil_name(i),
                         a);
@@ -753,7 +935,10 @@ static void supervise(struct ctl *c, const struct ctl_input *in, int64_t dt_ns, 
         }
     }
 
-    if (!isfinite(s->p_supply_bar))
+    if (miss_p)
+        latch_fault(c, ECAV_FAULT_SENSOR, "sensor: p_supply_bar no reading for %u samples in a row%s",
+                    c->miss_p, c->have_p ? "" : " (none before)");
+    else if (!isfinite(s->p_supply_bar))
         latch_fault(c, ECAV_FAULT_SENSOR, "sensor: p_supply_bar reading %g bar is not finite",
                     s->p_supply_bar);
     else if (s->p_supply_bar > l->p_supply_max_bar)
@@ -761,8 +946,11 @@ static void supervise(struct ctl *c, const struct ctl_input *in, int64_t dt_ns, 
                     "supply_pressure: reading %g bar above p_supply_max_bar %g bar", s->p_supply_bar,
                     l->p_supply_max_bar);
 
-    /* Stuck sensor: bit-identical readings while the drive last applied should have moved the valve. */
-    if (c->expect_motion && same_reading && l->position_stuck_ms > 0.0) {
+    /* Stuck sensor: bit-identical readings while the drive last applied should have moved the valve. A
+     * missing sample is evidence of neither. */
+    if (pc->st == POS_HELD) {
+        /* keep stuck_ns */
+    } else if (c->expect_motion && pc->same_reading && l->position_stuck_ms > 0.0) {
         c->stuck_ns += dt_ns;
         if (c->stuck_ns >= ms_to_ns(l->position_stuck_ms))
             latch_fault(c, ECAV_FAULT_POSITION_SENSOR,
@@ -772,15 +960,15 @@ static void supervise(struct ctl *c, const struct ctl_input *in, int64_t dt_ns, 
         c->stuck_ns = 0;
     }
 
-    if (c->mode == CTL_MODE_POSITION && isfinite(x)) {
-        double e = fabs(c->setpoint_mm - x);
+    if (c->mode == CTL_MODE_POSITION && isfinite(s->position_mm)) {
+        double e = fabs(c->setpoint_mm - s->position_mm);
 
         if (e > l->following_error_mm) {
             c->fe_ns += dt_ns;
             if (c->fe_ns > ms_to_ns(l->following_error_ms))
                 latch_fault(c, ECAV_FAULT_FOLLOWING_ERROR,
                             "following_error: |%g - %g| = %g mm above %g mm for longer than %g ms",
-                            c->setpoint_mm, x, e, l->following_error_mm, l->following_error_ms);
+                            c->setpoint_mm, s->position_mm, e, l->following_error_mm, l->following_error_ms);
         } else {
             c->fe_ns = 0;
         }
@@ -940,25 +1128,22 @@ static void coil_output(struct ctl *c, int i, double coil_a, struct ecav_coil_dr
 
 int ctl_step(struct ctl *c, const struct ctl_input *in, int64_t dt_ns, struct ctl_output *out)
 {
-    double x = in->sensors.position_mm;
-    int same_reading = 0;
+    struct ecav_sensors sens;
+    struct pos_check pc;
+    int miss_a[ECAV_NCOILS], miss_p;
+    double x;
 
     if (!c || !in || !out || dt_ns <= 0)
         return -EINVAL;
 
-    /* Velocity estimate: backward difference through a first-order low-pass. */
-    if (isfinite(x)) {
-        if (c->have_x) {
-            double dt = (double)dt_ns / (double)NS_PER_S;
-            double tau = 1.0 / (2.0 * M_PI * c->cfg.gains.velocity_filter_hz);
-            double a = dt / (tau + dt);
-
-            same_reading = memcmp(&x, &c->x_prev, sizeof(x)) == 0;
-            c->v_filt += a * ((x - c->x_prev) / dt - c->v_filt);
-        }
-        c->x_prev = x;
-        c->have_x = 1;
-    }
+    /* The readings the loop uses: missing samples held, an implausible position replaced by the last good
+     * one (see Supervision in the essay). */
+    sens = in->sensors;
+    check_position_reading(c, &sens.position_mm, dt_ns, &pc);
+    for (int i = 0; i < ECAV_NCOILS; i++)
+        miss_a[i] = hold_missing(c, &sens.coil_a[i], &c->held_a[i], &c->have_a[i], &c->miss_a[i]);
+    miss_p = hold_missing(c, &sens.p_supply_bar, &c->held_p, &c->have_p, &c->miss_p);
+    x = sens.position_mm;
 
     /* Command validity counts wall time since the command took effect. dt is the time since the previous
      * step: in the step that applies a command it is time from before the command (after a late wake-up it
@@ -971,14 +1156,15 @@ int ctl_step(struct ctl *c, const struct ctl_input *in, int64_t dt_ns, struct ct
             c->cmd_age_ns += dt_ns;
     }
 
-    supervise(c, in, dt_ns, same_reading);
+    supervise(c, in, &sens, &pc, miss_a, miss_p, dt_ns);
+    c->prev_dt_ns = dt_ns;
 
     memset(out, 0, sizeof(*out));
     if (c->state != CTL_FAULT && c->state != CTL_ESTOP) {
         if (c->mode == CTL_MODE_POSITION)
-            position_drive(c, position_demand(c, x, dt_ns), in->sensors.coil_a);
+            position_drive(c, position_demand(c, x, dt_ns), sens.coil_a);
         for (int i = 0; i < ECAV_NCOILS; i++)
-            coil_output(c, i, in->sensors.coil_a[i], &out->drive.coil[i]);
+            coil_output(c, i, sens.coil_a[i], &out->drive.coil[i]);
         if (c->mode == CTL_MODE_RELEASE && c->coil[0].phase == PH_OFF && c->coil[1].phase == PH_OFF)
             c->mode = CTL_MODE_SAFE;
     }

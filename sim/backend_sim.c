@@ -13,6 +13,7 @@
  *   position_lsb_um = 0.47                  reading quantisation: the LK-G82's +-15 mm on a 16-bit +-10 V
  *                                           converter is 0.47 um per code (0 = none)
  *   seed = N                                noise generator seed (default: from the valve id), 0..2^32-1
+ *   noise_burst_ms = 20                     how long an injected noise burst lasts, 0.1..10000 ms
  *   [sim.<section>]
  *   key = value                             the same as set = <section>.key=value
  * Overrides apply after the parameter file, in config order.
@@ -22,7 +23,17 @@
  * check). The noise is a deterministic sequence (xorshift64*, Box-Muller), so runs replay exactly.
  *
  * Sensor anomalies (inject) change the readings only; coil faults change the model's circuit, so the
- * current and the motion show them. The controller detects both from the readings.
+ * current and the motion show them. The controller detects both from the readings. Injections (value after
+ * the colon of a [service] inject token):
+ *   position_stuck                the reading freezes at the true position (bit-identical)
+ *   position_out_of_range:MM      the reading is MM (0: 20 mm, beyond the laser's +-15 mm)
+ *   pressure_spike:BAR            the supply pressure reading is BAR
+ *   coil_open:K, coil_short:K     coil K (0 open coil, 1 close coil) open or shorted in the model
+ *   noise_burst:MM                Gaussian noise of MM standard deviation (0 < MM <= 15) added to the
+ *                                 position reading for noise_burst_ms, on top of the laser's own
+ *   drop:N                        the next N samples (1..1000000) are not delivered: read() returns every
+ *                                 reading NaN ("no sample", ecav_sensors) and no fault bits
+ *   clear                         ends all of the above
  */
 #include <errno.h>
 #include <stdbool.h>
@@ -50,6 +61,10 @@ struct sim_backend {
     double out_of_range_mm;
     int spike;
     double spike_bar;
+    double burst_mm;       /* noise burst: standard deviation ... */
+    int64_t burst_left_ns; /* ... for this much longer */
+    int64_t burst_ns;      /* noise_burst_ms */
+    uint32_t drop_left;    /* samples still to drop */
     /* position sensor model */
     double noise_mm, lsb_mm;
     uint64_t rng;
@@ -90,7 +105,7 @@ struct sim_config {
     enum sim_valve valve;
     const char *params_path;
     bool free_running;
-    double noise_um, lsb_um, seed;
+    double noise_um, lsb_um, seed, burst_ms;
     int have_seed;
     int have_flow, have_relief, have_load;
     double flow_lpm, relief_bar, load_opening;
@@ -121,6 +136,9 @@ static int parse_main(const struct ecav_backend_params *p, const char *cfg, stru
         } else if (!strcmp(kv->key, "position_lsb_um")) {
             if (parse_range(kv->value, 0.0, 100.0, &c->lsb_um) < 0)
                 goto bad;
+        } else if (!strcmp(kv->key, "noise_burst_ms")) {
+            if (parse_range(kv->value, 0.1, 10000.0, &c->burst_ms) < 0)
+                goto bad;
         } else if (!strcmp(kv->key, "seed")) {
             if (parse_range(kv->value, 0.0, 4294967295.0, &c->seed) < 0 || c->seed != floor(c->seed))
                 goto bad;
@@ -140,10 +158,11 @@ static int parse_main(const struct ecav_backend_params *p, const char *cfg, stru
         } else if (!strcmp(kv->key, "set")) {
             continue; /* pass 2 */
         } else {
-            set_err(err, errlen,
-                    "%s:%d: [sim] %s: unknown key (allowed valve, params, free_running, supply_flow_lpm, "
-                    "relief_bar, load_opening, set, position_noise_um, position_lsb_um, seed)",
-                    cfg, kv->line, kv->key);
+            set_err(
+                err, errlen,
+                "%s:%d: [sim] %s: unknown key (allowed valve, params, free_running, supply_flow_lpm, "
+                "relief_bar, load_opening, set, position_noise_um, position_lsb_um, seed, noise_burst_ms)",
+                cfg, kv->line, kv->key);
             return -EINVAL;
         }
         continue;
@@ -164,6 +183,9 @@ static int parse_main(const struct ecav_backend_params *p, const char *cfg, stru
                     kv->value);
         else if (!strcmp(kv->key, "seed"))
             set_err(err, errlen, "%s:%d: [sim] seed: \"%s\": allowed an integer 0 .. 4294967295", cfg,
+                    kv->line, kv->value);
+        else if (!strcmp(kv->key, "noise_burst_ms"))
+            set_err(err, errlen, "%s:%d: [sim] noise_burst_ms: \"%s\": allowed 0.1 .. 10000 ms", cfg,
                     kv->line, kv->value);
         else if (!strcmp(kv->key, "relief_bar"))
             set_err(err, errlen, "%s:%d: [sim] relief_bar: \"%s\": allowed 1 .. 250 bar", cfg, kv->line,
@@ -227,7 +249,7 @@ static int apply_overrides(const struct ecav_backend_params *p, const char *cfg,
 static int be_create(const struct ecav_backend_params *p, void **ret_impl, char *err, size_t errlen)
 {
     const char *cfg = p && p->config_path ? p->config_path : "(config)";
-    struct sim_config c = {.valve = SIM_POPPET, .noise_um = 0.5, .lsb_um = 0.47};
+    struct sim_config c = {.valve = SIM_POPPET, .noise_um = 0.5, .lsb_um = 0.47, .burst_ms = 20.0};
     struct sim_params *sp = NULL;
     struct sim_backend *b;
     char msg[256];
@@ -287,6 +309,7 @@ static int be_create(const struct ecav_backend_params *p, void **ret_impl, char 
     b->info.sim_time = c.free_running ? 1 : 0;
     b->noise_mm = c.noise_um * 1e-3;
     b->lsb_mm = c.lsb_um * 1e-3;
+    b->burst_ns = (int64_t)llround(c.burst_ms * 1e6);
     /* Seed: given, or FNV-1a of the valve id, so each valve has its own sequence and runs replay. */
     uint64_t seed = 1469598103934665603ull;
     if (c.have_seed)
@@ -349,11 +372,21 @@ static double uniform(uint64_t *st)
     return ((double)((x * 2685821657736338717ull) >> 11) + 0.5) * (1.0 / 9007199254740992.0);
 }
 
-/* The laser's reading of the true position: Gaussian noise, then the converter's quantisation. */
+/* Standard normal deviate (Box-Muller). */
+static double gauss(uint64_t *st)
+{
+    double u1 = uniform(st), u2 = uniform(st);
+    return sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+}
+
+/* The laser's reading of the true position: Gaussian noise (and an injected burst), then the converter's
+ * quantisation. */
 static double sense_position(struct sim_backend *b, double x_mm)
 {
     double u1 = uniform(&b->rng), u2 = uniform(&b->rng);
     double r = x_mm + b->noise_mm * sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+    if (b->burst_left_ns > 0)
+        r += b->burst_mm * gauss(&b->rng);
     return b->lsb_mm > 0.0 ? b->lsb_mm * nearbyint(r / b->lsb_mm) : r;
 }
 
@@ -366,6 +399,15 @@ static int be_read(void *impl, struct ecav_sensors *ret)
         return -EINVAL;
     if (b->failed)
         return -EIO;
+    if (b->drop_left > 0) {
+        /* The sample did not arrive: nothing measured, nothing judged. */
+        b->drop_left--;
+        ret->position_mm = ret->p_supply_bar = ret->p_a_bar = ret->p_b_bar = NAN;
+        ret->coil_a[ECAV_COIL_OPEN] = ret->coil_a[ECAV_COIL_CLOSE] = NAN;
+        ret->flow_lpm = ret->disk_rpm = ret->temperature_c = NAN;
+        ret->faults = 0;
+        return 0;
+    }
     sim_get_outputs(b->sim, &o);
     memset(ret, 0, sizeof(*ret));
     ret->position_mm = sense_position(b, o.position_mm);
@@ -420,6 +462,8 @@ static int be_tick(void *impl, int64_t dt_ns)
         return -EINVAL;
     if (b->failed)
         return -EIO;
+    if (b->burst_left_ns > 0)
+        b->burst_left_ns -= dt_ns;
     rc = sim_step(b->sim, &b->in, (double)dt_ns * 1e-9);
     if (rc == -EIO)
         b->failed = 1;
@@ -485,8 +529,21 @@ static int be_inject(void *impl, const char *fault, double value)
             return -EINVAL;
         b->spike = 1;
         b->spike_bar = value;
+    } else if (!strcmp(fault, "noise_burst")) {
+        /* value: the burst's standard deviation in mm */
+        if (!(value > 0.0 && value <= 15.0))
+            return -EINVAL;
+        b->burst_mm = value;
+        b->burst_left_ns = b->burst_ns;
+    } else if (!strcmp(fault, "drop")) {
+        /* value: how many consecutive samples are not delivered */
+        if (!(value >= 1.0 && value <= 1e6) || value != floor(value))
+            return -EINVAL;
+        b->drop_left = (uint32_t)value;
     } else if (!strcmp(fault, "clear")) {
         b->stuck = b->out_of_range = b->spike = 0;
+        b->burst_left_ns = 0;
+        b->drop_left = 0;
         for (int k = 0; k < SIM_NCOILS; k++) {
             int rc = sim_set_coil_fault(b->sim, (enum sim_coil)k, SIM_COIL_OK);
             if (rc < 0)

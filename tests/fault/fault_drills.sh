@@ -6,14 +6,16 @@
 #   spool:  position_stuck during position control (then a step), position_out_of_range:-9 (sensor -7..7 mm),
 #           pressure_spike:100.5 (limit 100 bar: just above it) while holding a position
 #   poppet: coil_short:1 while closing: the shorted coil's current runs past the 15 A peak limit, so the fault is
-#           OVERCURRENT_PEAK (0x2), not COIL; coil_open:0 while opening and coil_open:1 while closing: nothing
-#           detects an open coil today (no backend sets FAULT_COIL 0x200 and the controller has no current-vs-
-#           drive check): reported as a KNOWN GAP (exit still 0) unless ECAV_FAULT_STRICT=1; the day a check
-#           exists the drill verifies its bit and the safe state like the others.
+#           OVERCURRENT_PEAK (0x2), not COIL; coil_open:0 while opening and coil_open:1 while closing: COIL
+#           (0x200) from the sim backend's current-vs-drive check (a backend without one makes them a KNOWN
+#           GAP, exit still 0, unless ECAV_FAULT_STRICT=1).
 #   spool with a jammed spool (friction.coulomb_n 1000 N x static_ratio 5, far above the ~100 N clutch):
 #           a position step -> following error (1 mm for 200 ms)
-# Not drillable on the sim backend: position noise bursts and dropped (missing) samples: be_inject knows only
-# position_stuck, position_out_of_range, pressure_spike, coil_open, coil_short and clear (see tests/fault/README.md).
+#   spool, reading noise and lost samples (holding position 0): no false alarm from noise_burst:0.01 (10 um,
+#           20x the laser's own, for 500 ms), drop:1 or drop:3 (up to [limits] missing_samples_max = 3 missing
+#           samples are held); noise_burst:1 (1 mm: jumps faster than the 5000 mm/s a valve can move) ->
+#           POSITION_SENSOR (0x8) "implausible"; drop:50 -> POSITION_SENSOR "no reading for 4 samples" (and
+#           SENSOR 0x100: the currents are missing too).
 . "$ECAV_SRC/tests/fault/lib_fault.sh"
 
 # drill BIT NAME SETUP_CMD [AFTER_CMD]: arm, SETUP_CMD, settle, SIGUSR1 (inject), AFTER_CMD, check, clear, reset.
@@ -38,6 +40,7 @@ drill() {
         fail "$name: FAULT latched"
     fi
     local s faults; s=$(status_json); faults=$(jfield "$s" faults)
+    LAST_REASON=$(jfield "$s" fault_reason) LAST_FAULTS=$faults
     check "$name: fault bit $bit set (faults=$faults: $(jfield "$s" fault_reason))" test $((faults & bit)) -eq "$bit"
     sleep 0.4
     local row cv; row=$(first_row_after "$WORK/tel.csv" "$t" "$bit")
@@ -48,6 +51,32 @@ drill() {
     sleep 0.1
     ctl reset >/dev/null || fail "$name: reset"
     check "$name: DISARMED after reset" test "$(status_field state)" = DISARMED
+}
+
+# no_trip NAME SETUP_CMD HOLD_S: arm, SETUP_CMD, settle, SIGUSR1 (inject), wait HOLD_S, check that nothing
+# faulted, SIGUSR1 (clear; not with CLEAR=0: a drop:N ends by itself, and [service] inject holds 8 entries),
+# stop, disarm.
+no_trip() {
+    local name=$1 setup=$2 hold=$3
+    # shellcheck disable=SC2086
+    ctl arm >/dev/null && ctl $setup >/dev/null || { fail "$name: arm and $setup accepted"; return; }
+    sleep 0.4
+    local t; t=$("$FAULTCMD" kill "$DAEMON_PID" 10)
+    sleep "$hold"
+    local s; s=$(status_json)
+    check "$name: no fault after ${hold} s (state $(jfield "$s" state), faults $(jfield "$s" faults) $(jfield "$s" fault_reason))" \
+        test "$(jfield "$s" state)/$(jfield "$s" faults)" = ARMED/0
+    [ "${CLEAR:-1}" = 1 ] && { kill -USR1 "$DAEMON_PID"; sleep 0.1; } # clear
+    if ! { ctl stop >/dev/null && ctl disarm >/dev/null; }; then fail "$name: stop and disarm"; fi
+    echo "    $name: samples after the injection $(awk -F, -v ct="$(col "$WORK/tel.csv" t_ns)" -v t="$t" 'NR>1 && $ct+0 > t+0' "$WORK/tel.csv" | wc -l), of them without a position reading $(awk -F, -v ct="$(col "$WORK/tel.csv" t_ns)" -v cp="$(col "$WORK/tel.csv" position_mm)" -v t="$t" 'NR>1 && $ct+0 > t+0 && tolower($cp) ~ /nan/' "$WORK/tel.csv" | wc -l)"
+}
+# drill_reason TEXT BIT NAME SETUP_CMD: drill, and the latched reason names the position sensor and TEXT.
+LAST_REASON="" LAST_FAULTS=0
+drill_reason() {
+    local text=$1; shift
+    drill "$@"
+    check "$2: the reason names the position sensor and says '$text' ($LAST_REASON)" \
+        grep -q "position_sensor: .*$text" <<<"$LAST_REASON"
 }
 
 # --- spool: sensor faults ---
@@ -69,6 +98,20 @@ start_monitor "$WORK/tel.csv"
 GAP=1 WAIT_S=2 drill 512 coil_open:0 open
 GAP=1 WAIT_S=2 drill 512 coil_open:1 close
 drill 2 coil_short:1 close
+check "ecavd exits 0 on SIGTERM" stop_daemon
+stop_monitor
+grep "fault drill" "$WORK/ecavd.log" | sed 's/^/    /'
+
+# --- spool: reading noise and missing samples ---
+start_daemon --set sim.valve=spool --set sim.noise_burst_ms=500 \
+    --set "service.inject=noise_burst:0.01, clear, drop:1, drop:3, noise_burst:1, clear, drop:50, clear" || exit 1
+start_monitor "$WORK/tel.csv"
+no_trip noise_burst:0.01 "position 0" 0.7
+CLEAR=0 no_trip drop:1 "position 0" 0.3
+CLEAR=0 no_trip drop:3 "position 0" 0.3
+drill_reason implausible 8 noise_burst:1 "position 0"
+drill_reason "no reading for 4 samples" 8 drop:50 "position 0"
+check "drop:50: the currents' missing samples add SENSOR (0x100) (faults $LAST_FAULTS)" test $((LAST_FAULTS & 256)) -eq 256
 check "ecavd exits 0 on SIGTERM" stop_daemon
 stop_monitor
 grep "fault drill" "$WORK/ecavd.log" | sed 's/^/    /'

@@ -9,26 +9,21 @@
 
 CLIENTS=${ECAV_FLOOD_CLIENTS:-5}
 FLOOD=${ECAV_FLOOD_COUNT:-1000}
-raw() { "$ECAV_RAWCMD" "$ECAV_DOMAIN" "$@"; }
 start_daemon --set sim.valve=poppet || exit 1
+# All of the table goes through one rawcmd session (one DDS writer): ecavd orders seqs per writer and client_id.
+raws_start
 
-# expect CODE REGEX VALVE CLIENT SEQ KIND POSITION VALID_FOR   (CODE "none": no ack, rawcmd exit 3)
+# expect CODE REGEX VALVE CLIENT SEQ KIND POSITION VALID_FOR   (CODE "none": no ack within 5 s)
 expect() {
     local code=$1 re=$2; shift 2
-    local out rc=0; out=$(raw "$@" 2>&1) || rc=$?
+    local out; out=$(raws "$@")
     local shown; shown=$(printf '%q ' "$@")
-    # No ack: rawcmd writes once, right after its writer matched the service's reader, and the reader may
-    # not have matched the writer yet (it then drops the sample: volatile). Resend once with the same seq
-    # (ecavd answers a resend with the first copy's ack and never applies a seq twice).
-    if [ "$code" != none ] && [ $rc -eq 3 ]; then
-        echo "    (no ack for $shown: resent)"; rc=0; out=$(raw "$@" 2>&1) || rc=$?
-    fi
     if [ "$code" = none ]; then
-        if [ $rc -eq 3 ]; then pass "$shown-> no ack (ignored)"; else fail "$shown-> '$out' (wanted no ack)"; fi
-    elif [ $rc -eq 0 ] && [ "${out%% *}" = "$code" ] && grep -Eq -- "$re" <<<"$out"; then
+        if [ "$out" = none ]; then pass "$shown-> no ack (ignored)"; else fail "$shown-> '$out' (wanted no ack)"; fi
+    elif [ "${out%% *}" = "$code" ] && grep -Eq -- "$re" <<<"$out"; then
         pass "$shown-> $out"
     else
-        fail "$shown-> '$out' rc $rc (wanted $code /$re/)"
+        fail "$shown-> '$out' (wanted $code /$re/)"
     fi
 }
 K_ARM=0 K_DISARM=1 K_OPEN=2 K_CLOSE=3 K_POS=4 K_STOP=5 K_RESET=6
@@ -44,7 +39,8 @@ echo "# client_id"
 expect -22 "client_id" v1 "" 1 $K_STOP 0 0
 expect 0 "^0 ?$" v1 "$LONG64" 1 $K_STOP 0 0
 expect 0 "^0 ?$" v1 "$LONG70" 1 $K_STOP 0 0
-expect 0 "^0 ?$" v1 "$(printf 'tab\there\001')" 1 $K_STOP 0 0
+expect -22 "client_id: control character 0x09 at byte 3" v1 "$(printf 'tab\there\001')" 1 $K_STOP 0 0
+expect -22 "client_id: control character 0x7f at byte 3" v1 "$(printf 'del\177')" 1 $K_STOP 0 0
 expect 0 "^0 ?$" v1 "ünïcødé" 1 $K_STOP 0 0
 echo "# kind x state (DISARMED)"
 expect -1 "OPEN not allowed in state DISARMED" v1 k 1 $K_OPEN 0 0
@@ -68,13 +64,15 @@ expect 0 "^0 ?$" v1 p 13 $K_STOP nan 0
 expect 0 "^0 ?$" v1 p 14 $K_OPEN inf 0
 expect 0 "^0 ?$" v1 p 15 $K_STOP 0 0
 echo "# valid_for_ms"
-expect 0 "^0 ?$" v1 p 16 $K_POS 1 4294967295
-check "a 49.7-day valid_for leaves the valve ARMED" state_is ARMED
-expect 0 "^0 ?$" v1 p 17 $K_POS 1 1
+expect -22 "valid_for_ms: 4294967295 outside \[0, 60000\]" v1 p 16 $K_POS 1 4294967295
+expect -22 "valid_for_ms: 60001 outside \[0, 60000\]" v1 p 17 $K_POS 1 60001
+expect 0 "^0 ?$" v1 p 18 $K_POS 1 60000
+check "a 60 s valid_for leaves the valve ARMED" state_is ARMED
+expect 0 "^0 ?$" v1 p 19 $K_POS 1 1
 check "valid_for_ms 1 expires at once: FAULT/command_expired" wait_until 2 state_is FAULT
 check "fault bit 1" test $(($(status_field faults) & 1)) -eq 1
-expect 0 "^0 ?$" v1 p 18 $K_RESET 0 0
-expect 0 "^0 ?$" v1 p 19 $K_ARM 0 0
+expect 0 "^0 ?$" v1 p 20 $K_RESET 0 0
+expect 0 "^0 ?$" v1 p 21 $K_ARM 0 0
 echo "# seq"
 # The last seq again is a resend: answered with the first copy's ack, never applied twice (checked below).
 expect 0 "^0 ?$" v1 s 0 $K_STOP 0 0

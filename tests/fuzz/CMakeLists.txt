@@ -2,14 +2,19 @@
 #   fuzz_config  ecavd's config file (ecav_config_load) and --set lines (ecav_config_set)
 #   fuzz_params  the simulator's parameter files (sim_params_load, sim_params_set, write/load round trip)
 #   fuzz_ctl     ctl_create / ctl_command / ctl_step with arbitrary configs, commands and sensor readings
+#   fuzz_exp     an ExperimentConfig sample -> exp_config_from_idl -> exp_config_validate -> exp_create
+#   fuzz_csv     the telemetry CSV row (ecav_client_csv_row) of arbitrary samples into buffers of any size
 # ECAV_FUZZ=ON (clang): libFuzzer + ASan + UBSan; the code under test is compiled into each target with
 # coverage instrumentation, and ctest runs each for 20 s (fuzz_<target>). ECAV_FUZZ=OFF (gcc CI): each target is
 # a plain program that replays its committed corpus tests/fuzz/corpus/<target>/ (fuzz_<target>_replay).
 option(ECAV_FUZZ "Build the fuzz targets with libFuzzer (clang); OFF: corpus replay programs" OFF)
 set(ECAV_FUZZ_SECONDS 20 CACHE STRING "Length of each ctest libFuzzer run (ECAV_FUZZ=ON), seconds")
 
-# ecav_fuzz_target(NAME LIBS...): the target, its ctest entry.
+# ecav_fuzz_target(NAME LIBS... [SOURCES files...] [LINK libs...]): the target, its ctest entry. LIBS are the
+# libraries under test (compiled in, instrumented, with ECAV_FUZZ=ON); SOURCES single files under test from a
+# library that is not (service/experiment_idl.c of ecav_service); LINK libraries only linked (ecav_idl).
 function(ecav_fuzz_target name)
+  cmake_parse_arguments(PARSE_ARGV 1 FZ "" "" "SOURCES;LINK")
   set(corpus ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
   if(ECAV_FUZZ)
     if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
@@ -17,9 +22,9 @@ function(ecav_fuzz_target name)
     endif()
     # Compile the sources of the libraries under test into the target, instrumented: the libraries themselves
     # stay uninstrumented for everything else in this build tree.
-    set(srcs fuzz_${name}.c fuzz_util.c)
-    set(deps "")
-    foreach(lib ${ARGN})
+    set(srcs fuzz_${name}.c fuzz_util.c ${FZ_SOURCES})
+    set(deps ${FZ_LINK})
+    foreach(lib ${FZ_UNPARSED_ARGUMENTS})
       get_target_property(lib_srcs ${lib} SOURCES)
       get_target_property(lib_dir ${lib} SOURCE_DIR)
       foreach(s ${lib_srcs})
@@ -47,9 +52,9 @@ function(ecav_fuzz_target name)
                           -timeout=10 -print_final_stats=1 -artifact_prefix=${work}/artifacts/ ${work}/corpus ${corpus}
                   LABELS fuzz TIMEOUT 120)
   else()
-    add_executable(fuzz_${name} fuzz_${name}.c fuzz_util.c replay_main.c)
+    add_executable(fuzz_${name} fuzz_${name}.c fuzz_util.c replay_main.c ${FZ_SOURCES})
     ecav_target_defaults(fuzz_${name})
-    target_link_libraries(fuzz_${name} PRIVATE ${ARGN})
+    target_link_libraries(fuzz_${name} PRIVATE ${FZ_UNPARSED_ARGUMENTS} ${FZ_LINK})
     ecav_add_test(NAME fuzz_${name}_replay COMMAND $<TARGET_FILE:fuzz_${name}> ${corpus} LABELS fuzz TIMEOUT 60)
   endif()
 endfunction()
@@ -57,3 +62,6 @@ endfunction()
 ecav_fuzz_target(config ecav_core)
 ecav_fuzz_target(params ecav_sim)
 ecav_fuzz_target(ctl ecav_core)
+ecav_fuzz_target(exp ecav_core SOURCES ${PROJECT_SOURCE_DIR}/service/experiment_idl.c LINK ecav_idl
+                 CycloneDDS::ddsc)
+ecav_fuzz_target(csv ecav_client)

@@ -12,7 +12,8 @@
  * Invariants after every step: every coil's polarity in {-1, 0, 1}, duty finite in [0, 1], supply_v and
  * disk_rpm finite and inside the bridge and disk limits; in FAULT and ESTOP both coils are off; a step with
  * a fault bit ends in FAULT or ESTOP. After every command: reasons NUL-terminated, codes 0 / -EINVAL /
- * -EPERM / -EBUSY, no unknown kind and no out-of-stroke or non-finite setpoint accepted. */
+ * -EPERM / -EBUSY, no unknown kind, no out-of-stroke or non-finite setpoint and no motion valid_for_ms above
+ * limits.valid_for_ms_max accepted. */
 #include <errno.h>
 #include <math.h>
 #include <stddef.h>
@@ -111,6 +112,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 !(isfinite(cmd.position_mm) && cmd.position_mm >= cfg.limits.stroke_min_mm &&
                   cmd.position_mm <= cfg.limits.stroke_max_mm))
                 abort(); /* an out-of-stroke setpoint was accepted */
+            if (rc == 0 && (kind == CTL_CMD_OPEN || kind == CTL_CMD_CLOSE || kind == CTL_CMD_SET_POSITION) &&
+                (double)cmd.valid_for_ms > cfg.limits.valid_for_ms_max)
+                abort(); /* a dead-man longer than the limit was accepted */
         } else {
             struct ctl_input in;
             uint32_t sf, svc, dt;

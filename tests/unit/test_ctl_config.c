@@ -88,6 +88,10 @@ static const struct field_case fields[] = {
     {"limits.following_error_mm", F(limits.following_error_mm), 0.001, 30.0, "mm", NULL},
     {"limits.following_error_ms", F(limits.following_error_ms), 0.0, 10000.0, "ms", NULL},
     {"limits.setpoint_slew_mm_s", F(limits.setpoint_slew_mm_s), 0.0, 1e6, "mm/s", NULL},
+    {"limits.valid_for_ms_max", F(limits.valid_for_ms_max), 1.0, 3.6e6, "ms", NULL},
+    {"limits.position_rate_max_mm_s", F(limits.position_rate_max_mm_s), 0.0, 1e6, "mm/s", NULL},
+    {"limits.position_glitch_ms", F(limits.position_glitch_ms), 0.0, 10000.0, "ms", NULL},
+    {"limits.missing_samples_max", F(limits.missing_samples_max), 0.0, 1000.0, "samples", NULL},
     {"gains.kp", F(gains.kp), 0.0, 100.0, "1/mm", NULL},
     {"gains.ki", F(gains.ki), 0.0, 1e5, "1/(mm s)", NULL},
     {"gains.kd", F(gains.kd), 0.0, 1.0, "s/mm", NULL},
@@ -162,6 +166,10 @@ static void test_defaults_valid(void **state)
         assert_true(p.limits.stroke_min_mm == 0.0 && p.limits.stroke_max_mm == 4.0);
         assert_true(s.limits.stroke_min_mm == -3.1 && s.limits.stroke_max_mm == 3.1);
         assert_int_equal(s.valve_type, ECAV_VALVE_SPOOL);
+        /* Supervision of readings and commands, both valves. */
+        assert_true(p.limits.valid_for_ms_max == 60000.0 && s.limits.valid_for_ms_max == 60000.0);
+        assert_true(p.limits.position_rate_max_mm_s == 5000.0 && s.limits.position_rate_max_mm_s == 5000.0);
+        assert_true(p.limits.position_glitch_ms == 1.0 && p.limits.missing_samples_max == 3.0);
         /* The hold must be within the continuous rating for any coil of >= 4 ohm. */
         assert_true(p.drive.hold_v / 4.0 <= p.limits.coil_a_cont_max);
     }
@@ -231,6 +239,11 @@ static void test_messages(void **state)
     cfg.limits.position_sensor_max_mm = 3.0;
     assert_int_equal(ctl_config_validate(&cfg, err, sizeof(err)), -EINVAL);
     assert_string_equal(err, "limits.position_sensor_max_mm: 3 outside [3.1, 15] mm");
+
+    ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+    cfg.limits.missing_samples_max = 2.5;
+    assert_int_equal(ctl_config_validate(&cfg, err, sizeof(err)), -EINVAL);
+    assert_string_equal(err, "limits.missing_samples_max: 2.5 is not an integer in [0, 1000] samples");
 
     ctl_config_default(ECAV_VALVE_POPPET, &cfg);
     cfg.valve_type = (enum ecav_valve_type)7;

@@ -1,5 +1,7 @@
 /* Controller supervision: every fault drives both coils off in the step that sees it, latches, keeps the
- * first reason, and RESET returns to DISARMED. */
+ * first reason, and RESET returns to DISARMED. Missing samples (NaN) are held for missing_samples_max steps;
+ * position readings faster than position_rate_max_mm_s are not used, and fault when they recur for
+ * position_glitch_ms. */
 #include <errno.h>
 #include <math.h>
 #include <setjmp.h>
@@ -74,9 +76,9 @@ static void inj_pos_low(struct ctl_input *in)
 {
     in->sensors.position_mm = -0.6;
 }
-static void inj_pos_nan(struct ctl_input *in)
+static void inj_pos_inf_pos(struct ctl_input *in)
 {
-    in->sensors.position_mm = NAN;
+    in->sensors.position_mm = INFINITY;
 }
 static void inj_pos_inf(struct ctl_input *in)
 {
@@ -86,13 +88,13 @@ static void inj_pressure(struct ctl_input *in)
 {
     in->sensors.p_supply_bar = 100.5;
 }
-static void inj_pressure_nan(struct ctl_input *in)
+static void inj_pressure_inf(struct ctl_input *in)
 {
-    in->sensors.p_supply_bar = NAN;
+    in->sensors.p_supply_bar = INFINITY;
 }
-static void inj_current_nan(struct ctl_input *in)
+static void inj_current_inf(struct ctl_input *in)
 {
-    in->sensors.coil_a[1] = NAN;
+    in->sensors.coil_a[1] = -INFINITY;
 }
 static void inj_backend_io(struct ctl_input *in)
 {
@@ -120,13 +122,14 @@ static const struct fault_case cases[] = {
      "position_sensor: reading 9.3 mm outside [-0.5, 6] mm"},
     {"pos low", inj_pos_low, ECAV_FAULT_POSITION_SENSOR,
      "position_sensor: reading -0.6 mm outside [-0.5, 6] mm"},
-    {"pos nan", inj_pos_nan, ECAV_FAULT_POSITION_SENSOR, "position_sensor: reading nan mm is not finite"},
+    {"pos +inf", inj_pos_inf_pos, ECAV_FAULT_POSITION_SENSOR,
+     "position_sensor: reading inf mm is not finite"},
     {"pos inf", inj_pos_inf, ECAV_FAULT_POSITION_SENSOR, "position_sensor: reading -inf mm is not finite"},
     {"pressure", inj_pressure, ECAV_FAULT_SUPPLY_PRESSURE,
      "supply_pressure: reading 100.5 bar above p_supply_max_bar 100 bar"},
-    {"pressure nan", inj_pressure_nan, ECAV_FAULT_SENSOR,
-     "sensor: p_supply_bar reading nan bar is not finite"},
-    {"current nan", inj_current_nan, ECAV_FAULT_SENSOR, "sensor: coil_a[close] reading nan A is not finite"},
+    {"pressure inf", inj_pressure_inf, ECAV_FAULT_SENSOR,
+     "sensor: p_supply_bar reading inf bar is not finite"},
+    {"current inf", inj_current_inf, ECAV_FAULT_SENSOR, "sensor: coil_a[close] reading -inf A is not finite"},
     {"backend io", inj_backend_io, ECAV_FAULT_BACKEND_IO,
      "backend_io: raised by the service (faults 0x00000040)"},
     {"overrun", inj_overrun, ECAV_FAULT_LOOP_OVERRUN,
@@ -401,6 +404,292 @@ static void test_following_error(void **state)
     ctl_destroy(c);
 }
 
+/* Missing samples (NaN: the sample did not arrive) of each supervised channel: up to missing_samples_max (3)
+ * in a row are held at the last good value and change nothing; the 4th in a row faults with the sensor's
+ * name; a good sample in between starts the count again. */
+struct missing_case {
+    const char *name;
+    double *(*slot)(struct ctl_input *in);
+    uint32_t bits;
+    const char *reason;
+};
+static double *slot_pos(struct ctl_input *in)
+{
+    return &in->sensors.position_mm;
+}
+static double *slot_open_a(struct ctl_input *in)
+{
+    return &in->sensors.coil_a[ECAV_COIL_OPEN];
+}
+static double *slot_close_a(struct ctl_input *in)
+{
+    return &in->sensors.coil_a[ECAV_COIL_CLOSE];
+}
+static double *slot_p(struct ctl_input *in)
+{
+    return &in->sensors.p_supply_bar;
+}
+static const struct missing_case missing_cases[] = {
+    {"position", slot_pos, ECAV_FAULT_POSITION_SENSOR,
+     "position_sensor: no reading for 4 samples in a row (missing_samples_max 3)"},
+    {"coil_a open", slot_open_a, ECAV_FAULT_SENSOR, "sensor: coil_a[open] no reading for 4 samples in a row"},
+    {"coil_a close", slot_close_a, ECAV_FAULT_SENSOR,
+     "sensor: coil_a[close] no reading for 4 samples in a row"},
+    {"p_supply", slot_p, ECAV_FAULT_SENSOR, "sensor: p_supply_bar no reading for 4 samples in a row"},
+};
+
+static void test_missing_samples(void **state)
+{
+    (void)state;
+    for (size_t k = 0; k < sizeof(missing_cases) / sizeof(missing_cases[0]); k++) {
+        for (int posmode = 0; posmode < 2; posmode++) {
+            const struct missing_case *m = &missing_cases[k];
+            struct ctl_config cfg;
+            struct ctl *c;
+            struct ctl_input in;
+            struct ctl_output o;
+
+            ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+            c = make_cfg(&cfg);
+            assert_int_equal(cmd(c, CTL_CMD_ARM, 0, 1), 0);
+            assert_int_equal(cmd(c, posmode ? CTL_CMD_SET_POSITION : CTL_CMD_OPEN, 2.0, 2), 0);
+            for (int n = 0; n < 100; n++) {
+                nominal(&in, 2.0);
+                assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+            }
+            /* 50 rounds of 1..3 missing samples between good ones: never a fault, the drive goes on. */
+            for (int round = 0; round < 50; round++) {
+                for (int n = 0; n < 1 + round % 3; n++) {
+                    nominal(&in, 2.0);
+                    *m->slot(&in) = NAN;
+                    assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+                    if (o.state != CTL_ARMED)
+                        fail_msg("%s (%s): faulted on missing sample %d of round %d: %s", m->name,
+                                 posmode ? "position" : "open", n + 1, round, o.fault_reason);
+                    if (!posmode)
+                        assert_int_equal(o.drive.coil[ECAV_COIL_OPEN].polarity, 1); /* still driven */
+                    else
+                        assert_int_equal(o.mode, CTL_MODE_POSITION);
+                }
+                nominal(&in, 2.0);
+                assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+            }
+            /* The 4th in a row faults, coils off in that step. */
+            for (int n = 1; n <= 4; n++) {
+                nominal(&in, 2.0);
+                *m->slot(&in) = NAN;
+                assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+                if (n < 4)
+                    assert_int_equal(o.state, CTL_ARMED);
+            }
+            assert_int_equal(o.state, CTL_FAULT);
+            assert_int_equal(o.faults, m->bits);
+            assert_string_equal(o.fault_reason, m->reason);
+            assert_coils_off(&o);
+            ctl_destroy(c);
+        }
+    }
+}
+
+/* A whole sample missing (every reading NaN, as the sim backend's drop:N gives it), and the edges of the
+ * hold: missing_samples_max 0, and a NaN before any good reading. */
+static void test_missing_whole_sample(void **state)
+{
+    struct ctl_config cfg;
+    struct ctl *c;
+    struct ctl_input in, drop;
+    struct ctl_output o;
+    (void)state;
+
+    memset(&drop, 0, sizeof(drop));
+    drop.sensors.position_mm = drop.sensors.p_supply_bar = NAN;
+    drop.sensors.coil_a[0] = drop.sensors.coil_a[1] = NAN;
+
+    ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+    c = make_cfg(&cfg);
+    assert_int_equal(cmd(c, CTL_CMD_ARM, 0, 1), 0);
+    assert_int_equal(cmd(c, CTL_CMD_SET_POSITION, 2.0, 2), 0);
+    for (int n = 0; n < 100; n++) {
+        nominal(&in, 2.0);
+        assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+    }
+    for (int n = 1; n <= 3; n++) {
+        assert_int_equal(ctl_step(c, &drop, DT, &o), 0);
+        assert_int_equal(o.state, CTL_ARMED);
+    }
+    assert_int_equal(ctl_step(c, &drop, DT, &o), 0);
+    assert_int_equal(o.state, CTL_FAULT);
+    assert_int_equal(o.faults, ECAV_FAULT_POSITION_SENSOR | ECAV_FAULT_SENSOR);
+    assert_string_equal(o.fault_reason,
+                        "position_sensor: no reading for 4 samples in a row (missing_samples_max 3)");
+    assert_coils_off(&o);
+    ctl_destroy(c);
+
+    /* missing_samples_max 0: the first missing sample faults (no hold). */
+    ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+    cfg.limits.missing_samples_max = 0.0;
+    c = make_cfg(&cfg);
+    assert_int_equal(cmd(c, CTL_CMD_ARM, 0, 1), 0);
+    assert_int_equal(cmd(c, CTL_CMD_OPEN, 0, 2), 0);
+    nominal(&in, 1.0);
+    assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+    nominal(&in, 1.0);
+    in.sensors.coil_a[ECAV_COIL_OPEN] = NAN;
+    assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+    assert_int_equal(o.state, CTL_FAULT);
+    assert_string_equal(o.fault_reason, "sensor: coil_a[open] no reading for 1 samples in a row");
+    assert_coils_off(&o);
+    ctl_destroy(c);
+
+    /* Nothing to hold: a NaN as the very first reading faults at once. */
+    ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+    c = make_cfg(&cfg);
+    assert_int_equal(ctl_step(c, &drop, DT, &o), 0);
+    assert_int_equal(o.state, CTL_FAULT);
+    assert_string_equal(o.fault_reason, "position_sensor: no reading (nan) and none before it");
+    ctl_destroy(c);
+}
+
+/* Position plausibility: readings that jump faster than position_rate_max_mm_s (5000 mm/s: 1 mm per 0.2 ms
+ * period) are not used; recurring for position_glitch_ms (1 ms) they fault. */
+static void test_position_glitch(void **state)
+{
+    struct ctl_config cfg;
+    struct ctl *c;
+    struct ctl_input in;
+    struct ctl_output o;
+    int n;
+    (void)state;
+
+    /* A noise burst of +-1.5 mm around 2 mm (inside the sensor range; every step jumps 3 mm): the burst's
+     * first step starts the episode, the one 1 ms later (the 6th) faults. */
+    ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+    c = make_cfg(&cfg);
+    assert_int_equal(cmd(c, CTL_CMD_ARM, 0, 1), 0);
+    assert_int_equal(cmd(c, CTL_CMD_SET_POSITION, 2.0, 2), 0);
+    for (n = 0; n < 100; n++) {
+        nominal(&in, 2.0);
+        assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+    }
+    for (n = 1; n <= 100; n++) {
+        nominal(&in, 2.0);
+        in.sensors.position_mm = (n & 1) ? 3.5 : 0.5;
+        assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+        if (o.state == CTL_FAULT)
+            break;
+        /* The implausible readings are not used: the loop never sees 3.5 mm, so never drives the close
+         * coil (it would, hard, at 1.5 mm above the setpoint). */
+        assert_int_equal(o.drive.coil[ECAV_COIL_CLOSE].polarity, 0);
+    }
+    assert_int_equal(n, 6);
+    assert_int_equal(o.faults, ECAV_FAULT_POSITION_SENSOR);
+    assert_string_equal(o.fault_reason,
+                        "position_sensor: implausible for 1 ms (0.5 mm, 3 mm in 0.2 ms: above 5000 mm/s)");
+    assert_coils_off(&o);
+    ctl_destroy(c);
+
+    /* One outlier (a jump of 2 mm out and back) every 2 ms for 2 s: no fault, and the outlier never reaches
+     * the loop. Then ordinary noise of +-0.05 mm (100 times the sim's, 500 mm/s) for 2 s: no fault. */
+    ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+    c = make_cfg(&cfg);
+    assert_int_equal(cmd(c, CTL_CMD_ARM, 0, 1), 0);
+    assert_int_equal(cmd(c, CTL_CMD_SET_POSITION, 2.0, 2), 0);
+    for (n = 0; n < 10000; n++) {
+        nominal(&in, 2.0);
+        if (n > 100 && n % 10 == 0)
+            in.sensors.position_mm = 4.0;
+        assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+        if (o.state != CTL_ARMED)
+            fail_msg("sample %d: %s", n, o.fault_reason);
+        if (n > 100)
+            assert_int_equal(o.drive.coil[ECAV_COIL_CLOSE].polarity, 0);
+    }
+    for (n = 0; n < 10000; n++) {
+        nominal(&in, 2.0);
+        in.sensors.position_mm += (n % 3 - 1) * 0.05;
+        assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+        if (o.state != CTL_ARMED)
+            fail_msg("noise sample %d: %s", n, o.fault_reason);
+    }
+    ctl_destroy(c);
+
+    /* Outliers every 0.8 ms recur within the window: the 2nd one's return (1 ms after the 1st) faults. */
+    ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+    c = make_cfg(&cfg);
+    for (n = 0; n < 100; n++) {
+        nominal(&in, 0.0);
+        assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+    }
+    for (n = 0; n < 100; n++) {
+        nominal(&in, 0.0);
+        if (n % 4 == 0)
+            in.sensors.position_mm = 2.0;
+        assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+        if (o.state == CTL_FAULT)
+            break;
+    }
+    assert_int_equal(n, 5); /* out at 0, back at 1, out at 4, back at 5 */
+    assert_int_equal(o.faults, ECAV_FAULT_POSITION_SENSOR);
+    assert_non_null(strstr(o.fault_reason, "position_sensor: implausible for 1 ms"));
+    ctl_destroy(c);
+
+    /* The allowed change grows with the time since the previous reading (across missing samples): with
+     * position_glitch_ms 0 (the first implausible step faults), 1.5 mm in one period faults, 1.5 mm after
+     * two missing samples (0.6 ms: 2500 mm/s) does not. */
+    for (int gap = 0; gap <= 2; gap += 2) {
+        ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+        cfg.limits.position_glitch_ms = 0.0;
+        c = make_cfg(&cfg);
+        nominal(&in, 2.0);
+        assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+        for (n = 0; n < gap; n++) {
+            nominal(&in, 2.0);
+            in.sensors.position_mm = NAN;
+            assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+        }
+        nominal(&in, 3.5);
+        assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+        assert_int_equal(o.state, gap ? CTL_DISARMED : CTL_FAULT);
+        if (!gap)
+            assert_non_null(strstr(o.fault_reason, "position_sensor: implausible for 0 ms"));
+        ctl_destroy(c);
+    }
+
+    /* A late step (1 ms) followed by a quick one (20 us): a simulated reading shows the motion of the
+     * interval before it was read, so 1.5 mm in the quick step (1500 mm/s over the 1 ms) is plausible; after
+     * a regular 0.2 ms step it is not (7500 mm/s). position_glitch_ms 0: the first implausible step faults.
+     */
+    for (int late = 1; late >= 0; late--) {
+        ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+        cfg.limits.position_glitch_ms = 0.0;
+        c = make_cfg(&cfg);
+        for (n = 0; n < 10; n++) {
+            nominal(&in, 1.0);
+            assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+        }
+        nominal(&in, 1.0);
+        assert_int_equal(ctl_step(c, &in, late ? 1000000 : DT, &o), 0);
+        nominal(&in, 2.5);
+        assert_int_equal(ctl_step(c, &in, 20000, &o), 0);
+        assert_int_equal(o.state, late ? CTL_DISARMED : CTL_FAULT);
+        if (!late)
+            assert_non_null(strstr(o.fault_reason, " mm in 0.2 ms: above 5000 mm/s)"));
+        ctl_destroy(c);
+    }
+
+    /* position_rate_max_mm_s 0 disables the check: the burst runs 1 s without a fault. */
+    ctl_config_default(ECAV_VALVE_POPPET, &cfg);
+    cfg.limits.position_rate_max_mm_s = 0.0;
+    c = make_cfg(&cfg);
+    for (n = 1; n <= 5000; n++) {
+        nominal(&in, 2.0);
+        in.sensors.position_mm = (n & 1) ? 3.5 : 0.5;
+        assert_int_equal(ctl_step(c, &in, DT, &o), 0);
+    }
+    assert_int_equal(o.state, CTL_DISARMED);
+    ctl_destroy(c);
+}
+
 /* ESTOP: coils off with no release pulse, supply and disk to 0; faults during ESTOP keep ESTOP. */
 static void test_estop(void **state)
 {
@@ -447,6 +736,9 @@ int main(void)
         cmocka_unit_test(test_position_stuck),
         cmocka_unit_test(test_following_error),
         cmocka_unit_test(test_estop),
+        cmocka_unit_test(test_missing_samples),
+        cmocka_unit_test(test_missing_whole_sample),
+        cmocka_unit_test(test_position_glitch),
     };
 
     return cmocka_run_group_tests_name("ctl_fault", tests, NULL, NULL);

@@ -340,6 +340,61 @@ static void test_slew_limit(void **state)
     ctl_destroy(c);
 }
 
+/* valid_for_ms of a motion command: 0 (until replaced) .. limits.valid_for_ms_max (60000 by default); above
+ * it -EINVAL naming the field and the range, and nothing changes. Kinds that do not use it ignore it. */
+static void test_valid_for_bound(void **state)
+{
+    static const struct {
+        int kind;
+        uint32_t valid_ms;
+        int rc;
+        const char *reason;
+    } cases[] = {
+        {CTL_CMD_OPEN, 4294967295u, -EINVAL,
+         "valid_for_ms: 4294967295 outside [0, 60000] (0: until replaced)"},
+        {CTL_CMD_CLOSE, 60001, -EINVAL, "valid_for_ms: 60001 outside [0, 60000] (0: until replaced)"},
+        {CTL_CMD_SET_POSITION, 86400000, -EINVAL,
+         "valid_for_ms: 86400000 outside [0, 60000] (0: until replaced)"},
+        {CTL_CMD_OPEN, 60000, 0, ""},
+        {CTL_CMD_SET_POSITION, 1, 0, ""},
+        {CTL_CMD_CLOSE, 0, 0, ""},
+        {CTL_CMD_STOP, 4294967295u, 0, ""},
+        {CTL_CMD_DISARM, 4294967295u, 0, ""},
+    };
+    struct ctl_config cfg;
+    struct ctl_output o;
+    char r[160];
+    struct ctl *c = NULL;
+    (void)state;
+
+    for (size_t i = 0; i < sizeof(cases) / sizeof(cases[0]); i++) {
+        c = make(ECAV_VALVE_POPPET);
+        assert_int_equal(cmd(c, CTL_CMD_ARM, 0, 0, 1, r, sizeof(r)), 0);
+        assert_int_equal(cmd(c, CTL_CMD_SET_POSITION, 1.0, 0, 2, r, sizeof(r)), 0);
+        step(c, 1.0, &o);
+        assert_int_equal(cmd(c, cases[i].kind, 2.0, cases[i].valid_ms, 3, r, sizeof(r)), cases[i].rc);
+        assert_string_equal(r, cases[i].reason);
+        step(c, 1.0, &o);
+        assert_int_equal(o.applied_seq, cases[i].rc == 0 ? 3 : 2);
+        if (cases[i].rc < 0) {
+            /* Rejected: the running position command goes on, setpoint unchanged. */
+            assert_int_equal(o.mode, CTL_MODE_POSITION);
+            assert_true(o.setpoint_mm == 1.0);
+        }
+        ctl_destroy(c);
+    }
+
+    /* The bound is the config's: 1000 ms. */
+    ctl_config_default(ECAV_VALVE_SPOOL, &cfg);
+    cfg.limits.valid_for_ms_max = 1000.0;
+    assert_int_equal(ctl_create(&cfg, &c), 0);
+    assert_int_equal(cmd(c, CTL_CMD_ARM, 0, 0, 1, r, sizeof(r)), 0);
+    assert_int_equal(cmd(c, CTL_CMD_OPEN, 0, 1001, 2, r, sizeof(r)), -EINVAL);
+    assert_string_equal(r, "valid_for_ms: 1001 outside [0, 1000] (0: until replaced)");
+    assert_int_equal(cmd(c, CTL_CMD_OPEN, 0, 1000, 3, r, sizeof(r)), 0);
+    ctl_destroy(c);
+}
+
 static void test_experiment_api(void **state)
 {
     struct ctl *c = make(ECAV_VALVE_SPOOL);
@@ -430,15 +485,11 @@ static void test_names(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_transition_table),
-        cmocka_unit_test(test_reset_goes_to_disarmed),
-        cmocka_unit_test(test_unknown_kind),
-        cmocka_unit_test(test_position_rejections),
-        cmocka_unit_test(test_slew_limit),
-        cmocka_unit_test(test_experiment_api),
-        cmocka_unit_test(test_reason_buffers),
-        cmocka_unit_test(test_step_rejects_bad_dt),
-        cmocka_unit_test(test_names),
+        cmocka_unit_test(test_transition_table),    cmocka_unit_test(test_reset_goes_to_disarmed),
+        cmocka_unit_test(test_unknown_kind),        cmocka_unit_test(test_position_rejections),
+        cmocka_unit_test(test_slew_limit),          cmocka_unit_test(test_valid_for_bound),
+        cmocka_unit_test(test_experiment_api),      cmocka_unit_test(test_reason_buffers),
+        cmocka_unit_test(test_step_rejects_bad_dt), cmocka_unit_test(test_names),
     };
 
     return cmocka_run_group_tests_name("ctl_state", tests, NULL, NULL);

@@ -72,19 +72,38 @@
  *   FAULT_COMMAND_EXPIRED with the coils off. The validity is aged from the step after the one that applied
  *   the command, so a long dt from before the command (a late wake-up) never shortens it. Any accepted motion
  * command renews the deadline (valid_for_ms 0: until replaced); re-sending the running command renews it
- * without restarting its peak. STOP, DISARM, faults and ESTOP clear it. Commands are applied between steps,
+ * without restarting its peak. A motion command's valid_for_ms may not exceed limits.valid_for_ms_max (60 s
+ * by default: a dead-man of days is none; -EINVAL "valid_for_ms: 4294967295 outside [0, 60000] (0: until
+ * replaced)"). STOP, DISARM, faults and ESTOP clear it. Commands are applied between steps,
  * effective in the next output. ctl_set_drive() takes effect at once (a running phase is timed against the
  * new durations).
  *
  * Supervision (in every state; any fault drives both coils off in the same step and latches)
- *   position sensor: non-finite, outside [position_sensor_min_mm, position_sensor_max_mm], or bit-identical
+ *   Missing samples: a NaN reading is a sample that did not arrive (ecav_sensors: "last good or NaN"). The
+ *     position, each coil current and the supply pressure are held at their last good value for at most
+ *     missing_samples_max (3) consecutive NaN readings, so one lost converter frame does not stop the
+ *     valve; the next NaN in a row (or a NaN before any good reading) is FAULT_POSITION_SENSOR for the
+ *     position, FAULT_SENSOR for a current or the pressure ("position_sensor: no reading for 4 samples in a
+ *     row (missing_samples_max 3)"). An infinite reading is no missing sample but a broken one: at once.
+ *   position sensor: +-inf, outside [position_sensor_min_mm, position_sensor_max_mm], or bit-identical
  *     for position_stuck_ms (0 disables) while the drive should have moved the valve: a forward or reverse
  *     peak, or the position loop driving with its error outside the deadband. A hold is excluded (a valve
  *     held on its end stop does not move), and so is the position loop at rest inside its deadband. A real
  *     laser reading is never bit-identical for that long; a simulated one must carry noise or
  *     quantisation for this check to mean anything.
+ *   position plausibility: a reading more than position_rate_max_mm_s * dt away from the previous reading
+ *     (dt since that one, across missing samples; after a late step followed by a quick one the longer
+ *     interval before, as a simulated reading shows the motion of the previous interval) moved faster than
+ *     the valve can. The default, 5000 mm/s,
+ *     is 2.8x the fastest transition of the thesis (the spool to position 3: 10-90 % of its 3.1 mm in 1.4
+ *     ms, Figure 6.14, 1.8 m/s) and 1.6x the disk rim at the 1200 rpm limit (the clutch cannot drive the
+ *     actuator faster than the disk surface, 0.79 m/s at 300 rpm). The implausible reading is not used
+ *     (the control sees the last good one); one outlier (a jump out and one back) is tolerated. Implausible
+ *     steps that keep recurring (each within position_glitch_ms of the previous one) for position_glitch_ms
+ *     (1 ms) are FAULT_POSITION_SENSOR: a noise burst or a loose sensor. Per-sample reading noise must stay
+ *     well below the limit times the period (1 mm at 5 kHz; the sim's laser noise is 0.5 um).
  *   coil current: |i| > coil_a_peak_max in any sample, or > coil_a_cont_max for longer than coil_a_cont_ms;
- *     a non-finite current is FAULT_SENSOR. Supply pressure above p_supply_max_bar (non-finite:
+ *     an infinite current is FAULT_SENSOR. Supply pressure above p_supply_max_bar (infinite:
  *     FAULT_SENSOR). Following error (position mode only): |setpoint - position| > following_error_mm for
  *     longer than following_error_ms. Command expiry (above). ctl_input.faults, sensors.faults: as given.
  *   The first fault's reason ("position_sensor: reading 9.3 mm outside [-0.5, 6] mm") is kept until RESET;
@@ -242,6 +261,13 @@ struct ctl_limits {
     double following_error_mm; /* |setpoint - position| above this ... */
     double following_error_ms; /* ... for longer than this -> FAULT_FOLLOWING_ERROR */
     double setpoint_slew_mm_s; /* max rate between consecutive setpoints; 0 = no limit */
+    double valid_for_ms_max;   /* largest accepted command valid_for_ms (0, "until replaced", always is) */
+    /* Reading plausibility (see Supervision in the essay). */
+    double position_rate_max_mm_s; /* a reading moving faster than this from the previous one is implausible;
+                                    * 0 disables */
+    double position_glitch_ms;     /* implausible readings recurring this long -> FAULT_POSITION_SENSOR */
+    double missing_samples_max;    /* consecutive missing (NaN) readings of one sensor held at its last good
+                                    * value; one more -> FAULT_POSITION_SENSOR / FAULT_SENSOR (integer) */
 };
 
 /* Proportional position loop gains (see the design essay). */
@@ -301,7 +327,8 @@ struct ctl_command {
 
 /* Apply a command now (between two steps). Returns 0 when accepted, otherwise a negative errno and a reason
  * naming the field and its allowed range (or the state that forbids it):
- *   -EINVAL unknown kind, NaN/inf or out-of-stroke position, setpoint slew above the limit
+ *   -EINVAL unknown kind, NaN/inf or out-of-stroke position, setpoint slew above the limit, motion
+ *           valid_for_ms above limits.valid_for_ms_max
  *   -EPERM  motion (OPEN, CLOSE, SET_POSITION) while not ARMED; ARM while FAULT/ESTOP (RESET first)
  *   -EBUSY  motion while an experiment runs
  * reason is always NUL-terminated ("" when accepted). Never allocates. */
