@@ -273,11 +273,22 @@ static int validate_freq(const struct exp_config *c, const struct ctl_config *va
         set_msg(err, errlen, "frequencies_hz: empty (1 to %d frequencies needed)", EXP_MAX_FREQS);
         return -EINVAL;
     }
+    if (c->periods_per_frequency < 2 || c->periods_per_frequency > EXP_PERIODS_MAX) {
+        set_msg(err, errlen, "periods_per_frequency: %u outside [2, %u] (the first period is skipped)",
+                c->periods_per_frequency, EXP_PERIODS_MAX);
+        return -EINVAL;
+    }
     for (uint32_t i = 0; i < c->n_frequencies; i++) {
         double f = c->frequencies_hz[i];
 
         snprintf(name, sizeof(name), "frequencies_hz[%u]", i);
         TRY(check_range(name, f, 0.0, EXP_FREQ_HZ_MAX, true, "Hz", err, errlen));
+        /* A tiny frequency is in range but its periods would last for ages (and overflow the plan). */
+        if ((double)c->periods_per_frequency / f > EXP_DURATION_S_MAX) {
+            set_msg(err, errlen, "%s: %g Hz: %u periods take %g s, above the %g s a run may last", name, f,
+                    c->periods_per_frequency, (double)c->periods_per_frequency / f, EXP_DURATION_S_MAX);
+            return -EINVAL;
+        }
         if (l->setpoint_slew_mm_s > 0.0 && 2.0 * M_PI * f * c->amplitude_mm > l->setpoint_slew_mm_s) {
             set_msg(err, errlen,
                     "%s: %g Hz at amplitude_mm %g needs a setpoint slew of %g mm/s, above the valve's "
@@ -285,11 +296,6 @@ static int validate_freq(const struct exp_config *c, const struct ctl_config *va
                     name, f, c->amplitude_mm, 2.0 * M_PI * f * c->amplitude_mm, l->setpoint_slew_mm_s);
             return -EINVAL;
         }
-    }
-    if (c->periods_per_frequency < 2 || c->periods_per_frequency > EXP_PERIODS_MAX) {
-        set_msg(err, errlen, "periods_per_frequency: %u outside [2, %u] (the first period is skipped)",
-                c->periods_per_frequency, EXP_PERIODS_MAX);
-        return -EINVAL;
     }
     return 0;
 }
@@ -525,7 +531,9 @@ static uint32_t block_count(const struct exp_config *c)
 
 static int64_t sine_segment_ns(const struct exp_config *c, uint32_t i)
 {
-    return (int64_t)llround((double)c->periods_per_frequency / c->frequencies_hz[i] * (double)NS_PER_S);
+    /* Saturated at 1e15 ns (11.6 days): a config not yet validated must not overflow the plan's sums. */
+    double ns = (double)c->periods_per_frequency / c->frequencies_hz[i] * (double)NS_PER_S;
+    return ns < 1e15 ? (int64_t)llround(ns) : (int64_t)1000000000000000;
 }
 
 static uint32_t slot_count(const struct exp_config *c)

@@ -42,7 +42,7 @@ check "drive with nothing to change is a usage error, exit 2 ($rc)" test $rc -eq
 check "still peak 8 ms / 55 V after the refusals" test "$(drive peak_ms)/$(drive peak_v)" = "8/55"
 check "  and the state file still says 8 ms" test "$(jq '.valves.v1.drive.peak_ms' "$STATE")" = 8
 
-echo "# the next peak uses it: 8 ms at the peak voltage (40 samples at 5 kHz), not 12 ms (60)"
+echo "# the next peak uses it: 8 ms at the peak voltage, not 12 ms"
 start_monitor "$WORK/open.csv"
 sleep 1
 check "arm" ctl arm
@@ -51,9 +51,15 @@ check "  the valve opens" wait_until 3 last_is "$WORK/open.csv" position_mm ">" 
 check "close" ctl close
 sleep 0.3
 stop_monitor
-c=$(col "$WORK/open.csv" coil_open_v)
-n=$(awk -F, -v c="$c" 'NR > 1 && $c > 50 {n++} END {print n + 0}' "$WORK/open.csv")
-check "open coil at > 50 V for $n samples (8 ms: 40 +- 3)" test "$n" -ge 37 -a "$n" -le 43
+# The peak's length in sample time (the controller times it in wall time, so a late tick on a loaded machine
+# shortens the sample count, not the duration): first sample at the peak voltage to the first one after it.
+c=$(col "$WORK/open.csv" coil_open_v); tc=$(col "$WORK/open.csv" t_ns)
+peak_ms=$(awk -F, -v c="$c" -v tc="$tc" 'NR > 1 && t0 == "" && $c > 50 {t0 = $tc}
+    NR > 1 && t0 != "" && $c <= 50 {printf "%.2f", ($tc - t0) / 1e6; exit}' "$WORK/open.csv")
+# 8 ms of controller time, plus up to one period until the sample that shows the end, plus any late tick.
+in_range() { fcmp "$1" ">=" "$2" && fcmp "$1" "<=" "$3"; }
+check "open coil at the peak voltage for ${peak_ms:-?} ms (8 ms: 7.8 .. 10, the config's 12 ms excluded)" \
+    in_range "${peak_ms:-0}" 7.8 10
 
 echo "# an experiment owns the drive while it runs"
 cat >"$WORK/train.ini" <<'INI'

@@ -171,6 +171,9 @@ static const struct dcase dcases[] = {
     D(EXP_KIND_FREQ_RESPONSE, frequencies_hz[0], 0.0, "frequencies_hz[0]: 0 outside (0, 500] Hz"),
     D(EXP_KIND_FREQ_RESPONSE, frequencies_hz[1], -5.0, "frequencies_hz[1]"),
     D(EXP_KIND_FREQ_RESPONSE, frequencies_hz[2], NAN, "frequencies_hz[2]"),
+    /* In range, but its periods would outlast a run (found by fuzz_exp: the plan overflowed). */
+    D(EXP_KIND_FREQ_RESPONSE, frequencies_hz[0], 1e-300, "frequencies_hz[0]: 1e-300 Hz: 10 periods take"),
+    D(EXP_KIND_FREQ_RESPONSE, frequencies_hz[0], 0.001, "above the 900 s a run may last"),
     D(EXP_KIND_DRIVE_SWEEP, sweep_values[1], 60.0, "sweep_values[1] (peak_ms): drive.peak_ms: 60 outside"),
     D(EXP_KIND_DRIVE_SWEEP, sweep_values[0], -1.0, "sweep_values[0] (peak_ms)"),
     D(EXP_KIND_DRIVE_SWEEP, sweep_values[3], NAN, "sweep_values[3]"),
