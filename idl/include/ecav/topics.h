@@ -44,11 +44,12 @@ const char *ecav_topic_name(enum ecav_topic_id id);
 const dds_topic_descriptor_t *ecav_topic_descriptor(enum ecav_topic_id id);
 
 /* A new QoS object for a reader or writer of the topic; free with dds_delete_qos().
- * Commands, settings, acks: reliable, volatile, keep-all (no command or ack is ever overwritten; a writer
- * that outruns its readers is flow-controlled instead). Status, experiment config: reliable, transient-local,
- * keep-last 1 (late joiners get the latest); Status also has a deadline of ECAV_STATUS_DEADLINE_MS. The
- * service reads experiment configs with a volatile reader (ecav_qos_service_config_reader) so a config
- * written before it started is never run. Experiment results: reliable, transient-local, keep-last 8.
+ * Commands, settings, acks: reliable, volatile, keep-all (no command or ack is ever overwritten; a
+ *   writer that outruns its readers is flow-controlled instead).
+ * Status, experiment config: reliable, transient-local, keep-last 1 (late joiners get the latest); Status
+ *   also has a deadline of ECAV_STATUS_DEADLINE_MS. The service reads experiment configs with a volatile
+ *   reader (ecav_qos_service_config_reader) so a config written before it started is never run.
+ * Experiment results: reliable, transient-local, keep-last 8.
  * Telemetry: reliable, volatile, keep-last ECAV_TELEMETRY_DEPTH batches; writer blocks at most 5 ms
  *   (only the service's DDS thread writes it, never the control loop). */
 dds_qos_t *ecav_qos(enum ecav_topic_id id);
