@@ -2,6 +2,7 @@
 #include "ecav/service.h"
 
 #include <errno.h>
+#include <inttypes.h>
 #include <math.h>
 #include <pthread.h>
 #include <sched.h>
@@ -51,7 +52,8 @@ _Static_assert((int)CTL_MODE_SAFE == (int)ecav_MODE_SAFE && (int)CTL_MODE_RELEAS
 #define DDS_POLL_NS  DDS_MSECS(1)
 #define FLUSH_AGE_NS 5000000 /* publish a partial telemetry batch once its oldest sample is this old */
 #define THREAD_STACK (512 * 1024)
-#define MAX_CLIENTS  512 /* (writer, client_id) pairs whose last seq is remembered, least recent evicted */
+#define ACK_BACKLOG  8192 /* acks waiting for the ack writer (a slow reader filled its history) */
+#define MAX_CLIENTS  512  /* (writer, client_id) pairs whose last seq is remembered, least recent evicted */
 /* client_id prefix of what the service itself publishes (the republished experiment config): reserved, so
  * no ecavd ever runs a config another ecavd republished from its state file. */
 #define SERVICE_CLIENT_PREFIX "ecavd/"
@@ -183,6 +185,12 @@ struct svc {
 
     /* DDS thread only. */
     struct client_seq clients[MAX_CLIENTS];
+    /* Acks the writer could not take yet (its history is full until a slow reader catches up): written, in
+     * order, before any newer one, so every command still gets its one ack without the DDS thread blocking.
+     */
+    ecav_CommandAck *ack_backlog;
+    size_t ack_head, ack_count;
+    uint64_t acks_lost;           /* only when the backlog itself overflowed: logged */
     struct state state;           /* what [service] state_file holds (or will hold) */
     uint64_t watchdog_loop_count; /* loop_count at the last systemd watchdog ping */
     int64_t watchdog_next_ns, watchdog_period_ns;
@@ -531,15 +539,43 @@ static void write_ack(struct svc *s, const char *valve_id, const char *client_id
     ack.seq = seq;
     ack.code = code;
     snprintf(ack.reason, sizeof(ack.reason), "%s", reason);
-    dds_return_t rc = dds_write(s->wr_ack, &ack);
-    if (rc < 0)
+    dds_return_t rc = s->ack_count == 0 ? dds_write(s->wr_ack, &ack) : DDS_RETCODE_TIMEOUT;
+    if (rc == DDS_RETCODE_TIMEOUT) {
+        if (s->ack_count < ACK_BACKLOG) {
+            s->ack_backlog[(s->ack_head + s->ack_count++) % ACK_BACKLOG] = ack;
+        } else if (s->acks_lost++ % 1000 == 0) {
+            fprintf(stderr, "ecavd: ack backlog full (%d): ack for %s seq %u lost (%" PRIu64 " so far)\n",
+                    ACK_BACKLOG, client_id, seq, s->acks_lost);
+        }
+    } else if (rc < 0) {
         fprintf(stderr, "ecavd: writing ack for %s seq %u: %s\n", client_id, seq, dds_strretcode(rc));
+    }
     struct client_seq *cs = find_client(s, client_id, writer);
     if (cs != NULL && cs->last_seq == seq) {
         cs->acked = true;
         cs->ack_seq = seq;
         cs->ack_code = code;
         snprintf(cs->ack_reason, sizeof(cs->ack_reason), "%s", reason);
+    }
+}
+
+/* Write the backlog, oldest first, until the writer blocks again. bounded_ns > 0: keep trying that long
+ * (shutdown). */
+static void flush_acks(struct svc *s, int64_t bounded_ns)
+{
+    int64_t until = now_ns() + bounded_ns;
+    while (s->ack_count > 0) {
+        dds_return_t rc = dds_write(s->wr_ack, &s->ack_backlog[s->ack_head]);
+        if (rc == DDS_RETCODE_TIMEOUT) {
+            if (now_ns() >= until)
+                return;
+            continue;
+        }
+        if (rc < 0)
+            fprintf(stderr, "ecavd: writing ack for %s seq %u: %s\n", s->ack_backlog[s->ack_head].client_id,
+                    s->ack_backlog[s->ack_head].seq, dds_strretcode(rc));
+        s->ack_head = (s->ack_head + 1) % ACK_BACKLOG;
+        s->ack_count--;
     }
 }
 
@@ -1003,6 +1039,7 @@ static void *dds_main(void *arg)
     sd_notify(0, "READY=1");
     while (!atomic_load_explicit(&s->loop_done, memory_order_acquire)) {
         (void)dds_waitset_wait(s->waitset, NULL, 0, DDS_POLL_NS);
+        flush_acks(s, 0);
         take_commands(s);
         take_experiments(s);
         take_settings(s);
@@ -1018,6 +1055,7 @@ static void *dds_main(void *arg)
     }
     dds_wait_for_acks(s->wr_tel, DDS_SECS(1));
     dds_wait_for_acks(s->wr_status, DDS_SECS(1));
+    flush_acks(s, DDS_SECS(1));
     dds_wait_for_acks(s->wr_ack, DDS_SECS(1));
     return NULL;
 }
@@ -1173,6 +1211,8 @@ static int create_dds(struct svc *s, char *err, size_t errlen)
     s->rd_cmd = dds_create_reader(s->participant, s->t[ECAV_T_COMMAND], q, NULL);
     dds_delete_qos(q);
     q = ecav_qos(ECAV_T_COMMAND_ACK);
+    /* Never block the DDS thread on a slow ack reader: a write that would wait goes to the backlog. */
+    dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(1));
     s->wr_ack = dds_create_writer(s->participant, s->t[ECAV_T_COMMAND_ACK], q, NULL);
     dds_delete_qos(q);
     q = ecav_qos(ECAV_T_STATUS);
@@ -1227,6 +1267,12 @@ int svc_create(const struct ecav_config *cfg, struct svc **ret, char *err, size_
     }
     s->cfg = *cfg;
     s->dma_fd = -1;
+    s->ack_backlog = calloc(ACK_BACKLOG, sizeof(*s->ack_backlog));
+    if (s->ack_backlog == NULL) {
+        free(s);
+        snprintf(err, errlen, "out of memory");
+        return -ENOMEM;
+    }
     s->period_ns = (int64_t)llround(1e9 / cfg->rate_hz);
     s->nvalves = ecav_config_nvalves(cfg);
     int rc = 0;
@@ -1400,5 +1446,6 @@ void svc_destroy(struct svc *s)
         dds_delete(s->participant);
     if (s->dma_fd >= 0)
         close(s->dma_fd);
+    free(s->ack_backlog);
     free(s);
 }

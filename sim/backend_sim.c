@@ -36,6 +36,7 @@
  *   clear                         ends all of the above
  */
 #include <errno.h>
+#include <limits.h>
 #include <stdbool.h>
 #include <stdint.h>
 #include <math.h>
@@ -233,6 +234,18 @@ static int apply_overrides(const struct ecav_backend_params *p, const char *cfg,
             label = kv->key;
         } else {
             continue;
+        }
+        /* A relative table path in the config file is relative to that file, as in a parameter file
+         * (a --set line, line 0, stays relative to the working directory). */
+        char path[PATH_MAX];
+        if (!strcmp(name, "flowforce.table") && value[0] != '/' && value[0] != '\0' && kv->line > 0 &&
+            strchr(cfg, '/') != NULL) {
+            int dn = (int)(strrchr(cfg, '/') - cfg);
+            if ((size_t)snprintf(path, sizeof(path), "%.*s/%s", dn, cfg, value) >= sizeof(path)) {
+                set_err(err, errlen, "%s:%d: [%s] %s: path too long", cfg, kv->line, kv->section, kv->key);
+                return -ENAMETOOLONG;
+            }
+            value = path;
         }
         rc = sim_params_set(sp, name, value, msg, sizeof(msg));
         if (rc < 0) {

@@ -24,7 +24,8 @@ foreach(case poppet_open_close poppet_spring_return poppet_flow_path2 hand_set_p
 endforeach()
 
 ecav_sim_test_program(test_sim_backend test_backend.c)
-foreach(case backend_open_safe backend_bad_config backend_params_file backend_inject backend_bad_drive)
+foreach(case backend_open_safe backend_bad_config backend_params_file backend_inject backend_bad_drive
+             backend_table_path)
   ecav_add_test(NAME sim_backend_${case} COMMAND test_sim_backend ${case} LABELS sim TIMEOUT 60)
 endforeach()
 

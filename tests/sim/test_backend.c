@@ -179,6 +179,38 @@ static void backend_params_file(void **state)
     unlink(path);
 }
 
+/* [sim.flowforce] table = NAME in ecavd's config file is found next to that file, not in the working
+ * directory; a --set line (line 0) stays relative to the working directory. */
+static void backend_table_path(void **state)
+{
+    char dir[] = "/tmp/ecav_sim_table_XXXXXX", cfg[96], table[96];
+    char err[256] = "";
+    void *b = NULL;
+    FILE *f;
+
+    (void)state;
+    assert_non_null(mkdtemp(dir));
+    snprintf(cfg, sizeof(cfg), "%s/ecavd.ini", dir);
+    snprintf(table, sizeof(table), "%s/ff.csv", dir);
+    f = fopen(table, "w");
+    assert_non_null(f);
+    fprintf(f, "dp_bar \\ x_mm,0,4\n0,0,0\n100,0,0\n");
+    fclose(f);
+    struct ecav_kv kvs[] = {kv("sim", "valve", "poppet", 1), kv("sim.flowforce", "table", "ff.csv", 2),
+                            kv("sim.flowforce", "model", "table", 3)};
+    struct ecav_backend_params p = {
+        .valve_id = "v1", .config_path = cfg, .kv = kvs, .nkv = 3, .period_ns = PERIOD_NS};
+    assert_int_equal(chdir("/"), 0);
+    if (ecav_backend_sim.create(&p, &b, err, sizeof(err)) != 0)
+        fail_msg("table next to the config not found: %s", err);
+    ecav_backend_sim.destroy(b);
+    kvs[1].line = 0; /* as from --set: relative to the working directory "/", where there is none */
+    assert_int_not_equal(ecav_backend_sim.create(&p, &b, err, sizeof(err)), 0);
+    assert_non_null(strstr(err, "ff.csv"));
+    unlink(table);
+    rmdir(dir);
+}
+
 /* Sensor anomalies change the readings; the physics goes on. */
 static void backend_inject(void **state)
 {
@@ -252,7 +284,7 @@ static void backend_bad_drive(void **state)
 static const struct CMUnitTest tests[] = {
     cmocka_unit_test(backend_open_safe),   cmocka_unit_test(backend_bad_config),
     cmocka_unit_test(backend_params_file), cmocka_unit_test(backend_inject),
-    cmocka_unit_test(backend_bad_drive),
+    cmocka_unit_test(backend_bad_drive),   cmocka_unit_test(backend_table_path),
 };
 
 SIM_TEST_MAIN("sim_backend", tests)
