@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up and run the main job: install packages, build, start ecavd on the simulated poppet valve, and drive it
-# with ecavctl (arm, open, close, proportional positions) while ecavmon shows and records the telemetry; then
-# stop the service with SIGTERM and plot the recorded run (out/quickstart.png, out/quickstart.csv).
+# with ecavctl (arm, open, close, proportional positions, a run-time drive change) while ecavmon shows and records
+# the telemetry; then stop the service with SIGTERM and plot the recorded run (out/quickstart.png, .csv).
 # Everything stays on loopback (deploy/cyclonedds-loopback.xml).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -35,6 +35,12 @@ ctl position 3.5; sleep 1
 ctl position 1;   sleep 1
 ctl position 99 || echo "(rejected: outside the stroke)"
 ctl stop
+# The thesis's peak-duration study by hand: a shorter peak at run time, one more on/off cycle, and back.
+ctl drive --peak-ms 8
+ctl open;  sleep 1
+ctl close; sleep 1
+ctl drive --peak-ms 100 || echo "(rejected: beyond [limits] peak_ms_max)"
+ctl drive --peak-ms 12
 ctl status
 kill -TERM $ECAVD; wait $ECAVD || true
 sleep 0.5
@@ -48,7 +54,7 @@ set output 'out/quickstart.png'
 set datafile separator ','
 stats 'out/quickstart.csv' using 1 every ::1 nooutput
 t0 = STATS_min
-set multiplot layout 2,1 title 'ecavd on the simulated poppet: open, close, 2 / 3.5 / 1 mm'
+set multiplot layout 2,1 title 'ecavd on the simulated poppet: open, close, 2 / 3.5 / 1 mm, open/close with an 8 ms peak'
 set ylabel 'position (mm)'; set grid
 plot 'out/quickstart.csv' using (($1-t0)/1e9):3 every ::1 with lines title 'position', \
      '' using (($1-t0)/1e9):5 every ::1 with lines title 'setpoint'
