@@ -486,16 +486,18 @@ int ecav_client_set_drive(struct ecav_client *c, const ecav_DriveSettings *drive
         if (wr < 0)
             return errno_of(wr);
         c->settings_writer = wr;
-        /* A new writer: give discovery its moment (the command path waits in ecav_client_wait_for_service).
-         */
-        int64_t until = mono_ns() + 2000000000LL;
-        dds_publication_matched_status_t pm = {0};
-        while (dds_get_publication_matched_status(wr, &pm) == 0 && pm.current_count == 0 &&
-               mono_ns() < until) {
-            struct timespec d = {0, 10000000};
-            nanosleep(&d, NULL);
-        }
     }
+    /* A new writer: give discovery its moment, out of the caller's timeout (write_and_wait_ack answers
+     * -ENOTCONN if the service's reader still has not matched it by then). */
+    int64_t deadline = deadline_of(timeout_ms);
+    dds_publication_matched_status_t pm = {0};
+    while (dds_get_publication_matched_status(c->settings_writer, &pm) == 0 && pm.current_count == 0 &&
+           mono_ns() < deadline) {
+        /* discovery is not signalled on a waitset here: poll every 10 ms */
+        struct timespec d = {0, 10000000};
+        nanosleep(&d, NULL);
+    }
+    int left = timeout_ms < 0 ? -1 : (int)((deadline - mono_ns()) / 1000000);
     ecav_Settings st;
     memset(&st, 0, sizeof(st));
     strcpy(st.valve_id, c->valve_id);
@@ -504,7 +506,8 @@ int ecav_client_set_drive(struct ecav_client *c, const ecav_DriveSettings *drive
     if (c->seq == 0)
         c->seq = 1;
     st.drive = *drive;
-    return write_and_wait_ack(c, c->settings_writer, &st, st.seq, timeout_ms, ret_ack);
+    return write_and_wait_ack(c, c->settings_writer, &st, st.seq, timeout_ms < 0 ? -1 : (left > 0 ? left : 0),
+                              ret_ack);
 }
 
 int ecav_client_get_status(struct ecav_client *c, const char *valve_id, int timeout_ms,

@@ -62,7 +62,7 @@ _Static_assert((int)CTL_MODE_SAFE == (int)ecav_MODE_SAFE && (int)CTL_MODE_RELEAS
 struct cmd_msg {
     struct ctl_command cmd;
     bool set_drive;
-    struct ctl_drive_settings drive;
+    struct ctl_drive_settings drive; /* as sent: a NaN field keeps the value in effect */
     uint64_t writer; /* the DDS writer it came from: acks are matched to (writer, client_id, seq) */
     char client_id[65];
 };
@@ -278,9 +278,20 @@ static void apply_commands(struct valve *v)
             ev.code = -EBUSY;
             snprintf(ev.reason, sizeof(ev.reason),
                      "settings: an experiment is running (its config sets the drive); retry when it ends");
-        } else if ((ev.code = ctl_set_drive(v->ctl, &m.drive, ev.reason, sizeof(ev.reason))) == 0) {
-            ev.drive_changed = true;
-            ev.drive = m.drive;
+        } else {
+            struct ctl_config cur;
+            ctl_get_config(v->ctl, &cur);
+            struct ctl_drive_settings d = m.drive;
+            double *f[] = {&d.peak_v, &d.hold_v, &d.peak_ms, &d.reverse_peak_ms, &d.disk_rpm};
+            const double keep[] = {cur.drive.peak_v, cur.drive.hold_v, cur.drive.peak_ms,
+                                   cur.drive.reverse_peak_ms, cur.drive.disk_rpm};
+            for (size_t k = 0; k < sizeof(f) / sizeof(f[0]); k++)
+                if (isnan(*f[k]))
+                    *f[k] = keep[k];
+            if ((ev.code = ctl_set_drive(v->ctl, &d, ev.reason, sizeof(ev.reason))) == 0) {
+                ev.drive_changed = true;
+                ev.drive = d;
+            }
         }
         push_event(v, &ev);
     }
@@ -776,18 +787,10 @@ static void take_settings(struct svc *s)
         struct cmd_msg m;
         memset(&m, 0, sizeof(m));
         if (code == 0) {
-            /* v->cc.drive is the drive in effect: only this thread changes it, after the loop applied it. */
-            const double in[] = {st.drive.peak_v, st.drive.hold_v, st.drive.peak_ms, st.drive.reverse_peak_ms,
-                                 st.drive.disk_rpm};
-            double *out[] = {&m.drive.peak_v, &m.drive.hold_v, &m.drive.peak_ms, &m.drive.reverse_peak_ms,
-                             &m.drive.disk_rpm};
-            const double cur[] = {v->cc.drive.peak_v, v->cc.drive.hold_v, v->cc.drive.peak_ms,
-                                  v->cc.drive.reverse_peak_ms, v->cc.drive.disk_rpm};
-            for (size_t k = 0; k < 5; k++)
-                *out[k] = isnan(in[k]) ? cur[k] : in[k];
-            code = ctl_drive_validate(&m.drive, &v->cc.limits, reason, sizeof(reason));
-        }
-        if (code == 0) {
+            /* As sent (NaN: keep): the loop fills the NaN fields from the drive in effect when it applies the
+             * change, so two changes in flight never undo each other, and validates the result. */
+            m.drive = (struct ctl_drive_settings){st.drive.peak_v, st.drive.hold_v, st.drive.peak_ms,
+                                                  st.drive.reverse_peak_ms, st.drive.disk_rpm};
             m.set_drive = true;
             m.cmd.seq = st.seq;
             m.writer = wr;
